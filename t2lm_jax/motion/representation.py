@@ -1,0 +1,277 @@
+"""The HumanML3D motion representation: joints <-> features, and left-right mirroring.
+
+Feature layout for J joints, D = 4 + 9(J-1) + 3J + 4 (263 for J = 22):
+  [0]                 root rotation velocity about Y (arcsin of the y part of the quaternion step)
+  [1:3]               root linear velocity x, z, in the root's own frame
+  [3]                 root height
+  [4 : 4+3(J-1)]      "ric": joints relative to the root's xz, rotated to face +Z
+  next 6(J-1)         continuous 6-D local joint rotations from IK (smoothed facing)
+  next 3J             joint velocities in the root frame
+  last 4              foot contacts: left (2 joints), right (2 joints)
+
+`joints_to_features` is HumanML3D's `process_file` and `features_to_joints` its `recover_from_ric`.
+Both are pure jax.numpy, jit/vmap friendly, batched over leading axes; `features_to_joints` is
+differentiable. Run under `jax.enable_x64()` (with float64 input) to reproduce HumanML3D's float64
+numpy pipeline to ~1e-12; in float32 they agree to ~1e-5.
+
+HumanML3D quirks kept on purpose: the root rotation velocity is arcsin(q_y) of the per-frame
+quaternion step, a half angle that recovery doubles back, and it wraps wrongly on the one frame where
+the facing direction crosses exactly backward relative to the first frame (w of the heading
+quaternion changes sign there); the 6-D rotations are computed in float32 (HumanML3D converts
+to a float32 torch tensor there); see also the IK quirks in `kinematics`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import chex
+import jax.numpy as jnp
+import numpy as np
+
+from t2lm_jax.errors import T2LMError
+from t2lm_jax.motion import kinematics
+from t2lm_jax.motion import rotations as rot
+from t2lm_jax.motion.skeleton import KIT_SKELETON, T2M_SKELETON, Skeleton
+
+
+@dataclasses.dataclass(frozen=True)
+class FeatureLayout:
+    """Slices of the feature vector for J joints."""
+
+    joints_num: int
+
+    @property
+    def dim(self) -> int:
+        return 4 + 9 * (self.joints_num - 1) + 3 * self.joints_num + 4
+
+    @property
+    def root_rot_velocity(self) -> slice:
+        return slice(0, 1)
+
+    @property
+    def root_linear_velocity(self) -> slice:
+        return slice(1, 3)
+
+    @property
+    def root_height(self) -> slice:
+        return slice(3, 4)
+
+    @property
+    def ric(self) -> slice:
+        return slice(4, 4 + 3 * (self.joints_num - 1))
+
+    @property
+    def rotations(self) -> slice:
+        start = 4 + 3 * (self.joints_num - 1)
+        return slice(start, start + 6 * (self.joints_num - 1))
+
+    @property
+    def local_velocity(self) -> slice:
+        start = 4 + 9 * (self.joints_num - 1)
+        return slice(start, start + 3 * self.joints_num)
+
+    @property
+    def foot_contacts(self) -> slice:
+        return slice(self.dim - 4, self.dim)
+
+    def groups(self) -> dict[str, slice]:
+        """The seven groups, in order (HumanML3D's Mean/Std grouping)."""
+        return {
+            "root_rot_velocity": self.root_rot_velocity,
+            "root_linear_velocity": self.root_linear_velocity,
+            "root_height": self.root_height,
+            "ric": self.ric,
+            "rotations": self.rotations,
+            "local_velocity": self.local_velocity,
+            "foot_contacts": self.foot_contacts,
+        }
+
+    @classmethod
+    def from_dim(cls, dim: int, what: str = "features") -> "FeatureLayout":
+        """The layout whose width is `dim`; T2LMError if no joint count gives that width."""
+        if (dim - 5) % 12 != 0 or dim < 17:
+            raise T2LMError(
+                f"{what}: feature width {dim} is not 4 + 9(J-1) + 3J + 4 for any joint count J "
+                "(263 for the 22-joint skeleton, 251 for KIT's 21)"
+            )
+        return cls((dim - 5) // 12 + 1)
+
+
+def skeleton_for_joints(joints_num: int) -> Skeleton:
+    for skeleton in (T2M_SKELETON, KIT_SKELETON):
+        if skeleton.num_joints == joints_num:
+            return skeleton
+    raise T2LMError(f"no built-in skeleton with {joints_num} joints (known: 22, 21)")
+
+
+def _check_joints(joints, skeleton: Skeleton):
+    if joints.ndim < 3 or joints.shape[-1] != 3 or joints.shape[-2] != skeleton.num_joints:
+        raise T2LMError(
+            f"joints must be [..., T, {skeleton.num_joints}, 3] for skeleton {skeleton.name!r}, "
+            f"got {tuple(joints.shape)}"
+        )
+    if joints.shape[-3] < 2:
+        raise T2LMError(f"joints need at least 2 frames, got {joints.shape[-3]}")
+
+
+def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_threshold: float | None = None):
+    """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (metres, Y up).
+
+    Steps of HumanML3D's `process_file`: retarget to the skeleton's target bone lengths, put the
+    lowest point on the floor, move the first root xz to the origin, turn the first frame to face
+    +Z, then foot contacts, root velocities, root height, ric positions, 6-D IK rotations and
+    local velocities.
+    """
+    joints = rot._float(joints)
+    _check_joints(joints, skeleton)
+    threshold = skeleton.contact_threshold if contact_threshold is None else contact_threshold
+    dtype = joints.dtype
+
+    positions = kinematics.uniform_skeleton(joints, skeleton)
+
+    # Put on the floor: the lowest y over all frames and joints becomes 0.
+    floor = jnp.min(positions[..., 1], axis=(-2, -1))
+    positions = positions - jnp.stack([jnp.zeros_like(floor), floor, jnp.zeros_like(floor)], -1)[..., None, None, :]
+
+    # First root xz at the origin.
+    first_root = positions[..., 0, 0, :]
+    positions = positions - (first_root * jnp.array([1.0, 0.0, 1.0], dtype))[..., None, None, :]
+
+    # Face +Z in the first frame.
+    first_forward = kinematics.forward_direction(
+        positions[..., 0:1, :, :], kinematics.root_across_pairs(skeleton)
+    )[..., 0, :]
+    face_z = rot.qbetween(first_forward, jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0], dtype), first_forward.shape))
+    global_positions = rot.qrot(face_z[..., None, None, :], positions)
+
+    # Foot contacts: squared displacement per frame below the threshold.
+    def contacts(feet):
+        step = global_positions[..., 1:, feet, :] - global_positions[..., :-1, feet, :]
+        return (jnp.sum(step * step, axis=-1) < threshold).astype(dtype)
+
+    feet_left = contacts(list(skeleton.foot_left))
+    feet_right = contacts(list(skeleton.foot_right))
+
+    # Rotations from IK with the smoothed facing direction.
+    local = kinematics.inverse_kinematics(global_positions, skeleton, smooth_forward=True)
+    cont6d = rot.quat_to_cont6d(local.astype(jnp.float32)).astype(dtype)
+    root_rot = local[..., 0, :]
+    root_step = global_positions[..., 1:, 0, :] - global_positions[..., :-1, 0, :]
+    linear_velocity = rot.qrot(root_rot[..., 1:, :], root_step)
+    rot_velocity_quat = rot.qmul(root_rot[..., 1:, :], rot.qinv(root_rot[..., :-1, :]))
+    rot_velocity = jnp.arcsin(jnp.clip(rot_velocity_quat[..., 2:3], -1.0, 1.0))
+
+    # Root-relative positions facing +Z ("ric").
+    root_xz = global_positions[..., 0:1, :] * jnp.array([1.0, 0.0, 1.0], dtype)
+    ric = rot.qrot(root_rot[..., None, :], global_positions - root_xz)
+    root_height = ric[..., 0, 1:2]
+
+    local_velocity = rot.qrot(
+        root_rot[..., :-1, None, :], global_positions[..., 1:, :, :] - global_positions[..., :-1, :, :]
+    )
+
+    lead = joints.shape[:-3]
+    frames = joints.shape[-3] - 1
+
+    def flat(x):
+        return x.reshape(lead + (x.shape[-3], -1))
+
+    features = jnp.concatenate(
+        [
+            rot_velocity,
+            linear_velocity[..., [0, 2]],
+            root_height[..., :-1, :],
+            flat(ric[..., :-1, 1:, :]),
+            flat(cont6d[..., :-1, 1:, :]),
+            flat(local_velocity),
+            feet_left,
+            feet_right,
+        ],
+        axis=-1,
+    )
+    chex.assert_shape(features, lead + (frames, skeleton.feature_dim))
+    return features
+
+
+def recover_root(features):
+    """Root rotation quaternions [..., T, 4] and root positions [..., T, 3] from features.
+
+    HumanML3D's `recover_root_rot_pos`: the heading is the running sum of the stored half-angle
+    steps (frame 0 at zero), root xz the running sum of the velocities rotated back to the world,
+    root y the stored height.
+    """
+    features = rot._float(features)
+    rot_velocity = features[..., 0]
+    angle = jnp.concatenate([jnp.zeros_like(rot_velocity[..., :1]), rot_velocity[..., :-1]], axis=-1)
+    angle = jnp.cumsum(angle, axis=-1)
+    zero = jnp.zeros_like(angle)
+    root_quat = jnp.stack([jnp.cos(angle), zero, jnp.sin(angle), zero], axis=-1)
+    velocity = features[..., :-1, 1:3]
+    step = jnp.stack([velocity[..., 0], jnp.zeros_like(velocity[..., 0]), velocity[..., 1]], axis=-1)
+    step = jnp.concatenate([jnp.zeros_like(step[..., :1, :]), step], axis=-2)
+    step = rot.qrot(rot.qinv(root_quat), step)
+    position = jnp.cumsum(step, axis=-2)
+    position = position.at[..., 1].set(features[..., 3])
+    return root_quat, position
+
+
+def features_to_joints(features, joints_num: int = 22):
+    """Joint positions [..., T, J, 3] from HumanML3D features [..., T, D] (`recover_from_ric`).
+
+    Differentiable, jit/vmap friendly.
+    """
+    features = rot._float(features)
+    layout = FeatureLayout(joints_num)
+    if features.ndim < 2 or features.shape[-1] != layout.dim:
+        raise T2LMError(
+            f"features must be [..., T, {layout.dim}] for {joints_num} joints, got {tuple(features.shape)}"
+        )
+    root_quat, root_position = recover_root(features)
+    ric = features[..., layout.ric]
+    ric = ric.reshape(ric.shape[:-1] + (joints_num - 1, 3))
+    world = rot.qrot(rot.qinv(root_quat)[..., None, :], ric)
+    world = world + (root_position * jnp.array([1.0, 0.0, 1.0], features.dtype))[..., None, :]
+    return jnp.concatenate([root_position[..., None, :], world], axis=-2)
+
+
+def mirror_joints(joints, skeleton: Skeleton = T2M_SKELETON):
+    """Left-right mirror of joint positions [..., J, 3]: x negated, left and right joints swapped."""
+    joints = rot._float(joints)
+    mirrored = joints * jnp.array([-1.0, 1.0, 1.0], joints.dtype)
+    return mirrored[..., list(skeleton.mirror_map), :]
+
+
+def mirror_features(features, skeleton: Skeleton | None = None):
+    """Left-right mirror of HumanML3D features [..., T, D].
+
+    The features of the mirrored motion when the target skeleton is left-right symmetric
+    (HumanML3D's "M" files were made by mirroring joints then re-running process_file; its target
+    skeleton is asymmetric by a few mm, so on it this agrees to that level).
+    """
+    features = rot._float(features)
+    layout = FeatureLayout.from_dim(features.shape[-1])
+    skeleton = skeleton or skeleton_for_joints(layout.joints_num)
+    if skeleton.num_joints != layout.joints_num:
+        raise T2LMError(f"features of width {features.shape[-1]} do not match skeleton {skeleton.name!r}")
+    dtype = features.dtype
+    body_map = [j - 1 for j in skeleton.mirror_map[1:]]  # joints 1..J-1, indexed from 0
+
+    def per_joint(block, width, signs, mapping):
+        block = block.reshape(block.shape[:-1] + (-1, width))
+        block = block * jnp.array(signs, dtype)
+        return block[..., mapping, :].reshape(block.shape[:-2] + (-1,))
+
+    root = features[..., 0:4] * jnp.array([-1.0, -1.0, 1.0, 1.0], dtype)
+    ric = per_joint(features[..., layout.ric], 3, [-1.0, 1.0, 1.0], body_map)
+    rotations = per_joint(features[..., layout.rotations], 6, [1.0, -1.0, -1.0, -1.0, 1.0, 1.0], body_map)
+    velocity = per_joint(features[..., layout.local_velocity], 3, [-1.0, 1.0, 1.0], list(skeleton.mirror_map))
+    contacts = features[..., layout.foot_contacts]
+    contacts = jnp.concatenate([contacts[..., 2:4], contacts[..., 0:2]], axis=-1)
+    return jnp.concatenate([root, ric, rotations, velocity, contacts], axis=-1)
+
+
+__all__ = [
+    "FeatureLayout", "joints_to_features", "features_to_joints", "recover_root", "mirror_joints",
+    "mirror_features", "skeleton_for_joints",
+]
