@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -39,16 +40,20 @@ def gaussian_smooth_time(values, sigma: float = SMOOTH_FORWARD_SIGMA):
     Equals scipy.ndimage.gaussian_filter1d(values, sigma, axis=-2, mode='nearest').
     """
     values = rot._float(values)
-    weights = _gaussian_weights(float(sigma))
-    radius = (len(weights) - 1) // 2
-    num_frames = values.shape[-2]
+    weights = jnp.asarray(_gaussian_weights(float(sigma)), values.dtype)
+    radius = (weights.shape[0] - 1) // 2
     pad = [(0, 0)] * values.ndim
     pad[-2] = (radius, radius)
     padded = jnp.pad(values, pad, mode="edge")
-    out = jnp.zeros_like(values)
-    for k, weight in enumerate(weights):
-        out = out + weight * padded[..., k:k + num_frames, :]
-    return out
+    # One correlation over time for every leading index and channel: [N, 1, T + 2r] * [1, 1, 2r + 1].
+    channels_first = jnp.moveaxis(padded, -2, -1)
+    flat = channels_first.reshape((-1, 1, channels_first.shape[-1]))
+    out = jax.lax.conv_general_dilated(
+        flat, weights[None, None, :], window_strides=(1,), padding="VALID",
+        precision=jax.lax.Precision.HIGHEST,
+    )
+    out = out.reshape(channels_first.shape[:-1] + (values.shape[-2],))
+    return jnp.moveaxis(out, -1, -2)
 
 
 def _normalize(v):
@@ -88,12 +93,29 @@ def root_across_pairs(skeleton: Skeleton):
     return ((r_hip, l_hip), (r_sdr, l_sdr))
 
 
+def _tree_tables(skeleton: Skeleton):
+    """Static index tables: bone parents, chain starts, and joints grouped by depth in the tree."""
+    parents = np.array(skeleton.parents)
+    chain_start = np.zeros(skeleton.num_joints, bool)
+    for chain in skeleton.kinematic_chains:
+        chain_start[chain[1]] = True
+    depth = np.zeros(skeleton.num_joints, int)
+    for chain in skeleton.kinematic_chains:  # chains are listed parents first
+        for parent, child in zip(chain[:-1], chain[1:]):
+            depth[child] = depth[parent] + 1
+    levels = [np.flatnonzero(depth == d) for d in range(1, depth.max() + 1)]
+    return parents, chain_start, levels
+
+
+@functools.partial(jax.jit, static_argnames=("skeleton", "smooth_forward"))
 def inverse_kinematics(joints, skeleton: Skeleton, smooth_forward: bool = False):
     """Local joint rotations [..., T, J, 4] that put the raw offsets onto the bones of `joints`.
 
     HumanML3D's `Skeleton.inverse_kinematics_np`: the root rotation turns the (optionally smoothed)
     facing direction to +Z, the first frame's root rotation is the identity, and each bone's local
-    rotation is inv(R_parent) * between(raw_offset, bone direction) along every kinematic chain.
+    rotation is inv(R_parent) * between(raw_offset, bone direction). Walking a chain, R_parent is
+    the previous bone's global rotation, which is its between-rotation; at a chain's first bone it
+    is the root rotation. All bones are computed at once.
     """
     joints = rot._float(joints)
     forward = forward_direction(joints, ik_across_pairs(skeleton), smooth=smooth_forward)
@@ -102,44 +124,48 @@ def inverse_kinematics(joints, skeleton: Skeleton, smooth_forward: bool = False)
     identity = jnp.array([1.0, 0.0, 0.0, 0.0], joints.dtype)
     root_quat = root_quat.at[..., 0, :].set(identity)
 
-    raw = jnp.asarray(skeleton.raw_offsets, joints.dtype)
-    local = [None] * skeleton.num_joints
-    local[0] = root_quat
-    for chain in skeleton.kinematic_chains:
-        global_rot = root_quat
-        for parent, child in zip(chain[:-1], chain[1:]):
-            bone = _normalize(joints[..., child, :] - joints[..., parent, :])
-            rest = jnp.broadcast_to(raw[child], bone.shape)
-            rot_rest_to_bone = rot.qbetween(rest, bone)
-            local_rot = rot.qmul(rot.qinv(global_rot), rot_rest_to_bone)
-            local[child] = local_rot
-            global_rot = rot.qmul(global_rot, local_rot)
-    return jnp.stack(local, axis=-2)
+    parents, chain_start, _ = _tree_tables(skeleton)
+    bones = _normalize(joints[..., 1:, :] - joints[..., parents[1:], :])
+    rest = jnp.broadcast_to(jnp.asarray(skeleton.raw_offsets[1:], joints.dtype), bones.shape)
+    between = rot.qbetween(rest, bones)  # global rotation of each bone, joints 1..J-1
+    between_all = jnp.concatenate([root_quat[..., None, :], between], axis=-2)
+    parent_global = jnp.where(
+        chain_start[1:, None], root_quat[..., None, :], between_all[..., parents[1:], :]
+    )
+    local = rot.qmul(rot.qinv(parent_global), between)
+    return jnp.concatenate([root_quat[..., None, :], local], axis=-2)
 
 
+@functools.partial(jax.jit, static_argnames=("skeleton", "use_root_rotation"))
 def forward_kinematics(local_quats, root_positions, offsets, skeleton: Skeleton, use_root_rotation=True):
     """Joint positions [..., T, J, 3] from local rotations [..., T, J, 4] and root positions [..., T, 3].
 
     HumanML3D's `Skeleton.forward_kinematics_np`: offsets [J, 3] (or broadcastable to
     [..., T, J, 3]) are bone vectors in the rest pose; along every chain the rotation accumulates
-    from the root rotation (or the identity when use_root_rotation is False).
+    from the root rotation (or the identity when use_root_rotation is False). Joints of equal
+    depth in the tree are placed together.
     """
     local_quats = rot._float(local_quats)
     dtype = local_quats.dtype
     offsets = jnp.broadcast_to(jnp.asarray(offsets, dtype), local_quats.shape[:-1] + (3,))
-    positions = [None] * skeleton.num_joints
-    positions[0] = jnp.asarray(root_positions, dtype)
-    for chain in skeleton.kinematic_chains:
-        if use_root_rotation:
-            global_rot = local_quats[..., 0, :]
-        else:
-            global_rot = jnp.broadcast_to(jnp.array([1.0, 0.0, 0.0, 0.0], dtype), local_quats[..., 0, :].shape)
-        for parent, child in zip(chain[:-1], chain[1:]):
-            global_rot = rot.qmul(global_rot, local_quats[..., child, :])
-            positions[child] = rot.qrot(global_rot, offsets[..., child, :]) + positions[parent]
-    return jnp.stack(positions, axis=-2)
+    parents, chain_start, levels = _tree_tables(skeleton)
+    if use_root_rotation:
+        root_rot = local_quats[..., 0, :]
+    else:
+        root_rot = jnp.broadcast_to(jnp.array([1.0, 0.0, 0.0, 0.0], dtype), local_quats[..., 0, :].shape)
+    global_rot = jnp.broadcast_to(root_rot[..., None, :], local_quats.shape)
+    positions = jnp.zeros(local_quats.shape[:-1] + (3,), dtype)
+    positions = positions.at[..., 0, :].set(jnp.asarray(root_positions, dtype))
+    for level in levels:
+        parent_rot = jnp.where(chain_start[level, None], root_rot[..., None, :], global_rot[..., parents[level], :])
+        level_rot = rot.qmul(parent_rot, local_quats[..., level, :])
+        global_rot = global_rot.at[..., level, :].set(level_rot)
+        placed = rot.qrot(level_rot, offsets[..., level, :]) + positions[..., parents[level], :]
+        positions = positions.at[..., level, :].set(placed)
+    return positions
 
 
+@functools.partial(jax.jit, static_argnames=("skeleton",))
 def uniform_skeleton(joints, skeleton: Skeleton):
     """Retargets `joints` [..., T, J, 3] onto the skeleton's target bone lengths.
 

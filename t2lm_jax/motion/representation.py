@@ -24,8 +24,10 @@ to a float32 torch tensor there); see also the IK quirks in `kinematics`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import chex
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -37,7 +39,7 @@ from t2lm_jax.motion.skeleton import KIT_SKELETON, T2M_SKELETON, Skeleton
 
 @dataclasses.dataclass(frozen=True)
 class FeatureLayout:
-    """Slices of the feature vector for J joints."""
+    """Slices of the feature vector for J joints (D = 12J - 1)."""
 
     joints_num: int
 
@@ -90,12 +92,12 @@ class FeatureLayout:
     @classmethod
     def from_dim(cls, dim: int, what: str = "features") -> "FeatureLayout":
         """The layout whose width is `dim`; T2LMError if no joint count gives that width."""
-        if (dim - 5) % 12 != 0 or dim < 17:
+        if (dim + 1) % 12 != 0 or dim < 23:
             raise T2LMError(
                 f"{what}: feature width {dim} is not 4 + 9(J-1) + 3J + 4 for any joint count J "
                 "(263 for the 22-joint skeleton, 251 for KIT's 21)"
             )
-        return cls((dim - 5) // 12 + 1)
+        return cls((dim + 1) // 12)
 
 
 def skeleton_for_joints(joints_num: int) -> Skeleton:
@@ -115,6 +117,7 @@ def _check_joints(joints, skeleton: Skeleton):
         raise T2LMError(f"joints need at least 2 frames, got {joints.shape[-3]}")
 
 
+@functools.partial(jax.jit, static_argnames=("skeleton", "contact_threshold"))
 def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_threshold: float | None = None):
     """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (metres, Y up).
 
@@ -216,6 +219,7 @@ def recover_root(features):
     return root_quat, position
 
 
+@functools.partial(jax.jit, static_argnames=("joints_num",))
 def features_to_joints(features, joints_num: int = 22):
     """Joint positions [..., T, J, 3] from HumanML3D features [..., T, D] (`recover_from_ric`).
 
@@ -235,6 +239,7 @@ def features_to_joints(features, joints_num: int = 22):
     return jnp.concatenate([root_position[..., None, :], world], axis=-2)
 
 
+@functools.partial(jax.jit, static_argnames=("skeleton",))
 def mirror_joints(joints, skeleton: Skeleton = T2M_SKELETON):
     """Left-right mirror of joint positions [..., J, 3]: x negated, left and right joints swapped."""
     joints = rot._float(joints)
@@ -242,12 +247,14 @@ def mirror_joints(joints, skeleton: Skeleton = T2M_SKELETON):
     return mirrored[..., list(skeleton.mirror_map), :]
 
 
+@functools.partial(jax.jit, static_argnames=("skeleton",))
 def mirror_features(features, skeleton: Skeleton | None = None):
     """Left-right mirror of HumanML3D features [..., T, D].
 
-    The features of the mirrored motion when the target skeleton is left-right symmetric
-    (HumanML3D's "M" files were made by mirroring joints then re-running process_file; its target
-    skeleton is asymmetric by a few mm, so on it this agrees to that level).
+    Equals the features of the mirrored joints when both the source body and the target skeleton
+    are left-right symmetric. HumanML3D's "M" files were made by mirroring joints and re-running
+    process_file; its target skeleton is asymmetric by a few mm and its scale ratio uses the right
+    leg only, so on real data the two agree to within that.
     """
     features = rot._float(features)
     layout = FeatureLayout.from_dim(features.shape[-1])

@@ -104,12 +104,13 @@ def quat_about_y(angle):
 def axis_angle_to_quat(axis_angle):
     """Rotation vectors [..., 3] (axis * angle, radians) to unit quaternions."""
     axis_angle = _float(axis_angle)
-    angle = jnp.linalg.norm(axis_angle, axis=-1, keepdims=True)
-    small = angle < 1e-6
-    safe = jnp.where(small, 1.0, angle)
-    # sin(a/2)/a, with its Taylor expansion near zero so gradients stay finite.
-    sinc_half = jnp.where(small, 0.5 - angle**2 / 48.0, jnp.sin(safe / 2) / safe)
-    return jnp.concatenate([jnp.cos(angle / 2), axis_angle * sinc_half], axis=-1)
+    sq_angle = jnp.sum(axis_angle * axis_angle, axis=-1, keepdims=True)
+    small = sq_angle < 1e-12
+    # Double `where` so neither branch produces NaN gradients at zero.
+    angle = jnp.sqrt(jnp.where(small, 1.0, sq_angle))
+    sinc_half = jnp.where(small, 0.5 - sq_angle / 48.0, jnp.sin(angle / 2) / angle)
+    cos_half = jnp.where(small, 1.0 - sq_angle / 8.0, jnp.cos(angle / 2))
+    return jnp.concatenate([cos_half, axis_angle * sinc_half], axis=-1)
 
 
 def quat_to_axis_angle(q):

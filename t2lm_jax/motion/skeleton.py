@@ -29,7 +29,8 @@ class Skeleton:
       kinematic_chains: chains of joint indices, each starting at an already placed joint.
       face_joints: (right hip, left hip, right shoulder, left shoulder), HumanML3D's order.
       foot_left, foot_right: the joints whose velocity decides foot contact.
-      lower_legs: the two joints whose bone lengths give the scale ratio to the target skeleton.
+      lower_legs: the two joints whose bone lengths give the scale ratio to the target skeleton
+        (HumanML3D's l_idx1, l_idx2: for T2M joints 5 and 8, the right thigh and shin).
       target_bone_lengths: [J] metres, joint j to its parent (entry 0 unused, 0), or None when unknown.
       contact_threshold: squared per-frame displacement (m^2) under which a foot is in contact.
     """
