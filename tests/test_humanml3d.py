@@ -10,6 +10,7 @@ import pytest
 
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.motion.representation import FeatureLayout
 from t2lm_jax.motion.skeleton import KIT_SKELETON, T2M_SKELETON
 
 KICK = ("a man kicks something with his left leg.#a/DET man/NOUN kick/VERB something/PRON with/ADP "
@@ -181,8 +182,8 @@ def test_read_write_motion(folder, tmp_path):
 
 
 def test_feature_dim_matches_skeletons():
-    assert hml.feature_dim(22) == T2M_SKELETON.feature_dim == 263
-    assert hml.feature_dim(21) == KIT_SKELETON.feature_dim == 251
+    assert FeatureLayout(22).dim == T2M_SKELETON.feature_dim == 263
+    assert FeatureLayout(21).dim == KIT_SKELETON.feature_dim == 251
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -352,7 +353,7 @@ def test_compute_mean_std_matches_restatement(joints_num, bounds):
     [(22, [0, 1, 2, 3, 259, 260, 261, 262]), (21, [0, 1, 2, 3, 247, 248, 249, 250])],
 )
 def test_evaluator_std_slices(joints_num, divided):
-    dim = hml.feature_dim(joints_num)
+    dim = FeatureLayout(joints_num).dim
     std = np.arange(1, dim + 1, dtype=np.float32)
     out = hml.evaluator_std(std, joints_num)
     expected = std.copy()

@@ -14,6 +14,7 @@ from t2lm_jax import T2LMError
 from t2lm_jax.motion import (
     T2M_SKELETON,
     FeatureLayout,
+    canonical_joints,
     features_to_joints,
     joints_to_features,
     mirror_features,
@@ -90,9 +91,18 @@ def test_heading_wrap_quirk_is_kept():
     expected, global_positions = reference(joints)
     with jax.enable_x64():
         got = np.asarray(jit_features(joints, skeleton=SK))
+        fixed = np.asarray(jit_features(joints, skeleton=SK, fix_heading_wrap=True))
+        canonical = np.asarray(canonical_joints(joints, SK))
     np.testing.assert_allclose(got[:, :4], expected[:, :4], atol=1e-9)
+    np.testing.assert_allclose(canonical, global_positions, atol=1e-9)
     error = np.linalg.norm(np.asarray(features_to_joints(got)) - global_positions[:-1], axis=-1)
     assert error.max() > 0.05  # the wrap frame breaks the recovered heading from there on
+    # The opt-in fix changes the rotation velocity on the wrap frame only, and round-trips.
+    changed = np.flatnonzero(np.abs(fixed - got).max(axis=0) > 1e-9)
+    np.testing.assert_array_equal(changed, [0])
+    assert np.sum(np.abs(fixed[:, 0] - got[:, 0]) > 1e-9) == 1
+    error = np.linalg.norm(np.asarray(features_to_joints(fixed)) - global_positions[:-1], axis=-1)
+    assert error.max() < 1e-6
 
 
 def test_batched_jit_vmap_and_gradients():

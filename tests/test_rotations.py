@@ -177,6 +177,9 @@ def test_qfix_matches_loop_reference(rng):
     fixed = np.asarray(rot.qfix(flipped))
     np.testing.assert_allclose(fixed, expected, atol=1e-7)
     assert np.all(np.sum(fixed[1:] * fixed[:-1], -1) >= 0)
+    # Time on another axis.
+    along_1 = np.asarray(rot.qfix(np.swapaxes(flipped, 0, 1), axis=-2))
+    np.testing.assert_allclose(np.swapaxes(along_1, 0, 1), expected, atol=1e-7)
 
 
 def test_quat_about_y():

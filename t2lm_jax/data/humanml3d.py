@@ -30,6 +30,7 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion.mocap import check_finite
+from t2lm_jax.motion.representation import FeatureLayout
 
 FPS = 20
 MOTION_DIR = "new_joint_vecs"
@@ -44,34 +45,11 @@ PathLike = Union[str, os.PathLike]
 _ID_RE = re.compile(r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")
 
 
-# ----------------------------------------------------------------------------------------------------
-# Feature layout
-# ----------------------------------------------------------------------------------------------------
-
-
-def feature_dim(joints_num: int) -> int:
-    """D = 4 + 9(J-1) + 3J + 4: root (4), ric 3(J-1), rotations 6(J-1), local velocities 3J, contacts 4."""
+def _feature_dim(joints_num: int) -> int:
     joints_num = int(joints_num)
     if joints_num < 2:
         raise T2LMError(f"joints_num must be at least 2, got {joints_num}")
-    return 4 + 9 * (joints_num - 1) + 3 * joints_num + 4
-
-
-def feature_groups(joints_num: int) -> tuple[tuple[str, slice], ...]:
-    """The seven feature groups of the HumanML3D representation, as (name, slice) in order."""
-    j = int(joints_num)
-    ric_end = 4 + 3 * (j - 1)
-    rot_end = 4 + 9 * (j - 1)
-    vel_end = rot_end + 3 * j
-    return (
-        ("root_rot_velocity", slice(0, 1)),
-        ("root_linear_velocity", slice(1, 3)),
-        ("root_height", slice(3, 4)),
-        ("ric", slice(4, ric_end)),
-        ("rotations", slice(ric_end, rot_end)),
-        ("local_velocity", slice(rot_end, vel_end)),
-        ("foot_contact", slice(vel_end, vel_end + 4)),
-    )
+    return FeatureLayout(joints_num).dim
 
 
 def default_min_motion_len(joints_num: int) -> int:
@@ -307,7 +285,7 @@ def _load_npy(path: Path, what: str) -> np.ndarray:
 def check_features(features: np.ndarray, joints_num: int, where: str) -> np.ndarray:
     """Returns `features` as an array after checking [T, D] shape, D for `joints_num`, and finiteness."""
     features = np.asarray(features)
-    dim = feature_dim(joints_num)
+    dim = _feature_dim(joints_num)
     if features.ndim != 2:
         raise T2LMError(f"{where}: features must be 2-D [T, {dim}], got shape {features.shape}")
     if features.shape[1] != dim:
@@ -367,8 +345,8 @@ def write_motion(
 
 def compute_mean_std(motions: Iterable[np.ndarray], joints_num: int = 22) -> tuple[np.ndarray, np.ndarray]:
     """HumanML3D's cal_mean_variance: mean and std over all frames of all motions, each std group
-    (see `feature_groups`) then replaced by its average. Returns float32 [D] arrays."""
-    dim = feature_dim(joints_num)
+    (`FeatureLayout.groups`) then replaced by its average. Returns float32 [D] arrays."""
+    dim = _feature_dim(joints_num)
     count = 0
     total = np.zeros(dim, np.float64)
     chunks = []
@@ -384,7 +362,7 @@ def compute_mean_std(motions: Iterable[np.ndarray], joints_num: int = 22) -> tup
     for motion in chunks:
         sq += np.square(motion.astype(np.float64) - mean).sum(axis=0)
     std = np.sqrt(sq / count)
-    for _, group in feature_groups(joints_num):
+    for group in FeatureLayout(joints_num).groups().values():
         std[group] = std[group].mean()
     return mean.astype(np.float32), std.astype(np.float32)
 
@@ -397,20 +375,20 @@ def evaluator_std(std: np.ndarray, joints_num: int = 22, feat_bias: float = 5.0)
     Returns a new array.
     """
     std = np.array(std, copy=True)
-    dim = feature_dim(joints_num)
+    dim = _feature_dim(joints_num)
     if std.shape != (dim,):
         raise T2LMError(f"std must have shape ({dim},) for {joints_num} joints, got {std.shape}")
     if not feat_bias > 0:
         raise T2LMError(f"feat_bias must be positive, got {feat_bias}")
-    groups = dict(feature_groups(joints_num))
-    for name in ("root_rot_velocity", "root_linear_velocity", "root_height", "foot_contact"):
+    groups = FeatureLayout(joints_num).groups()
+    for name in ("root_rot_velocity", "root_linear_velocity", "root_height", "foot_contacts"):
         std[groups[name]] = std[groups[name]] / feat_bias
     return std
 
 
 def _check_stat(array: np.ndarray, joints_num: int, where: str) -> np.ndarray:
     array = np.asarray(array)
-    dim = feature_dim(joints_num)
+    dim = _feature_dim(joints_num)
     if array.shape != (dim,):
         raise T2LMError(f"{where}: expected shape ({dim},) for {joints_num} joints, got {array.shape}")
     if not np.issubdtype(array.dtype, np.floating):
@@ -646,7 +624,7 @@ class HumanML3DDataset:
         self.root = Path(root)
         self.split = split
         self.joints_num = int(joints_num)
-        self.feature_dim = feature_dim(self.joints_num)
+        self.feature_dim = _feature_dim(self.joints_num)
         self.min_motion_len = default_min_motion_len(joints_num) if min_motion_len is None else int(min_motion_len)
         self.max_motion_len = int(max_motion_len)
         self.max_motion_length = int(max_motion_length)
@@ -820,8 +798,6 @@ __all__ = [
     "compute_mean_std",
     "default_min_motion_len",
     "evaluator_std",
-    "feature_dim",
-    "feature_groups",
     "joints_path",
     "motion_path",
     "parse_text_line",

@@ -10,14 +10,14 @@ Feature layout for J joints, D = 4 + 9(J-1) + 3J + 4 (263 for J = 22):
   last 4              foot contacts: left (2 joints), right (2 joints)
 
 `joints_to_features` is HumanML3D's `process_file` and `features_to_joints` its `recover_from_ric`.
-Both are pure jax.numpy, jit/vmap friendly, batched over leading axes; `features_to_joints` is
+Both are pure jax.numpy, jitted (skeleton static), vmap friendly, batched over leading axes; `features_to_joints` is
 differentiable. Run under `jax.enable_x64()` (with float64 input) to reproduce HumanML3D's float64
 numpy pipeline to ~1e-12; in float32 they agree to ~1e-5.
 
 HumanML3D quirks kept on purpose: the root rotation velocity is arcsin(q_y) of the per-frame
 quaternion step, a half angle that recovery doubles back, and it wraps wrongly on the one frame where
 the facing direction crosses exactly backward relative to the first frame (w of the heading
-quaternion changes sign there); the 6-D rotations are computed in float32 (HumanML3D converts
+quaternion changes sign there; `fix_heading_wrap=True` opts out); the 6-D rotations are computed in float32 (HumanML3D converts
 to a float32 torch tensor there); see also the IK quirks in `kinematics`.
 """
 
@@ -117,20 +117,17 @@ def _check_joints(joints, skeleton: Skeleton):
         raise T2LMError(f"joints need at least 2 frames, got {joints.shape[-3]}")
 
 
-@functools.partial(jax.jit, static_argnames=("skeleton", "contact_threshold"))
-def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_threshold: float | None = None):
-    """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (metres, Y up).
+@functools.partial(jax.jit, static_argnames=("skeleton",))
+def canonical_joints(joints, skeleton: Skeleton = T2M_SKELETON):
+    """The positions [..., T, J, 3] HumanML3D computes features of (`process_file`'s global_positions).
 
-    Steps of HumanML3D's `process_file`: retarget to the skeleton's target bone lengths, put the
-    lowest point on the floor, move the first root xz to the origin, turn the first frame to face
-    +Z, then foot contacts, root velocities, root height, ric positions, 6-D IK rotations and
-    local velocities.
+    Retargeted to the skeleton's target bone lengths, lowest point on the floor, first root xz at
+    the origin, first frame facing +Z. `features_to_joints(joints_to_features(j))` gives these back
+    (frames 0..T-2).
     """
     joints = rot._float(joints)
     _check_joints(joints, skeleton)
-    threshold = skeleton.contact_threshold if contact_threshold is None else contact_threshold
     dtype = joints.dtype
-
     positions = kinematics.uniform_skeleton(joints, skeleton)
 
     # Put on the floor: the lowest y over all frames and joints becomes 0.
@@ -146,7 +143,25 @@ def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_thresh
         positions[..., 0:1, :, :], kinematics.root_across_pairs(skeleton)
     )[..., 0, :]
     face_z = rot.qbetween(first_forward, jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0], dtype), first_forward.shape))
-    global_positions = rot.qrot(face_z[..., None, None, :], positions)
+    return rot.qrot(face_z[..., None, None, :], positions)
+
+
+@functools.partial(jax.jit, static_argnames=("skeleton", "contact_threshold", "fix_heading_wrap"))
+def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_threshold: float | None = None,
+                       fix_heading_wrap: bool = False):
+    """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (metres, Y up).
+
+    Steps of HumanML3D's `process_file`: `canonical_joints` (target bone lengths, floor, origin,
+    facing +Z), then foot contacts, root velocities, root height, ric positions, 6-D IK rotations
+    and local velocities. `fix_heading_wrap=True` keeps the root quaternions sign-continuous before
+    taking the rotation velocity, which removes HumanML3D's wrap error (module docstring); the
+    default reproduces the dataset.
+    """
+    joints = rot._float(joints)
+    _check_joints(joints, skeleton)
+    threshold = skeleton.contact_threshold if contact_threshold is None else contact_threshold
+    dtype = joints.dtype
+    global_positions = canonical_joints(joints, skeleton)
 
     # Foot contacts: squared displacement per frame below the threshold.
     def contacts(feet):
@@ -160,6 +175,8 @@ def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_thresh
     local = kinematics.inverse_kinematics(global_positions, skeleton, smooth_forward=True)
     cont6d = rot.quat_to_cont6d(local.astype(jnp.float32)).astype(dtype)
     root_rot = local[..., 0, :]
+    if fix_heading_wrap:
+        root_rot = rot.qfix(root_rot, axis=-2)
     root_step = global_positions[..., 1:, 0, :] - global_positions[..., :-1, 0, :]
     linear_velocity = rot.qrot(root_rot[..., 1:, :], root_step)
     rot_velocity_quat = rot.qmul(root_rot[..., 1:, :], rot.qinv(root_rot[..., :-1, :]))
@@ -279,6 +296,6 @@ def mirror_features(features, skeleton: Skeleton | None = None):
 
 
 __all__ = [
-    "FeatureLayout", "joints_to_features", "features_to_joints", "recover_root", "mirror_joints",
+    "FeatureLayout", "canonical_joints", "joints_to_features", "features_to_joints", "recover_root", "mirror_joints",
     "mirror_features", "skeleton_for_joints",
 ]

@@ -82,16 +82,17 @@ def qbetween(v0, v1):
     return jnp.where(degenerate, half_turn, q / safe_norm)
 
 
-def qfix(q):
-    """Flips signs along time (axis 0 of [T, ..., 4]) so consecutive quaternions have dot >= 0.
+def qfix(q, axis: int = 0):
+    """Flips signs along the time axis of [..., 4] quaternions so consecutive ones have dot >= 0.
 
-    HumanML3D's `qfix`: equal rotations, continuous sign.
+    HumanML3D's `qfix` (time on axis 0 there): the same rotations, with a continuous sign.
     """
-    q = _float(q)
+    q = jnp.moveaxis(_float(q), axis, 0)
     dots = jnp.sum(q[1:] * q[:-1], axis=-1)
     flips = jnp.cumsum((dots < 0).astype(jnp.int32), axis=0) % 2
     signs = jnp.concatenate([jnp.ones_like(flips[:1]), 1 - 2 * flips], axis=0)
-    return q * signs[..., None].astype(q.dtype)
+    fixed = q * signs[..., None].astype(q.dtype)
+    return jnp.moveaxis(fixed, 0, axis)
 
 
 def quat_about_y(angle):
