@@ -12,7 +12,7 @@ from t2lm_jax.motion import deepmimic as dm
 from t2lm_jax.motion.mocap import Mocap
 from t2lm_jax.motion.skeleton import T2M_JOINT_NAMES, T2M_SKELETON
 
-pybullet_data = pytest.importorskip("pybullet_data")
+import pybullet_data  # noqa: E402  (the test extra installs pybullet)
 
 CLIPS = dm.list_deepmimic_clips()
 # Clips in which the feet stay near the floor and the body stays upright throughout.
@@ -212,7 +212,8 @@ def test_mocap_matches_t2m_output():
 @pytest.mark.parametrize("name", ("walk", "backflip", "cartwheel", "kick"))
 def test_fk_matches_pybullet(name):
     """Link frame origins from pybullet's own URDF loader and FK, set from the same frames."""
-    pybullet = pytest.importorskip("pybullet")
+    import pybullet
+
     client = pybullet.connect(pybullet.DIRECT)
     try:
         body = pybullet.loadURDF(pybullet_data.getDataPath() + "/humanoid/humanoid.urdf",

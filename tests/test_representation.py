@@ -105,10 +105,19 @@ def test_heading_wrap_quirk_is_kept():
     assert error.max() < 1e-6
 
 
+def test_length_buckets_are_exact():
+    joints = synthetic_clip(7, num_frames=70, turn=1.0)
+    with jax.enable_x64():
+        exact = np.asarray(joints_to_features(joints, SK, length_bucket=None))
+        bucketed = np.asarray(joints_to_features(joints, SK, length_bucket=64))  # padded to 128 frames
+    assert bucketed.shape == exact.shape == (69, 263)
+    np.testing.assert_allclose(bucketed, exact, atol=1e-12)
+
+
 def test_batched_jit_vmap_and_gradients():
     clips = np.stack([synthetic_clip(s, num_frames=40) for s in range(3)]).astype(np.float32)
     batched = np.asarray(jit_features(clips, skeleton=SK))
-    mapped = np.asarray(jax.vmap(lambda j: joints_to_features(j, SK))(clips))
+    mapped = np.asarray(jax.jit(jax.vmap(lambda j: joints_to_features(j, SK)))(clips))
     for b in range(3):
         single = np.asarray(jit_features(clips[b], skeleton=SK))
         # float32, differently fused programs: a few ulps of unit-scale values.

@@ -118,6 +118,16 @@ class Caption:
             return None
         return int(self.start_s * fps), int(self.end_s * fps)
 
+    def mirrored(self) -> "Caption":
+        """The caption of the left-right mirrored motion: 'left' and 'right' swapped (HumanML3D's "M" files)."""
+        swap = {"left": "right", "right": "left", "Left": "Right", "Right": "Left"}
+        text = re.sub(r"\b(left|right|Left|Right)\b", lambda m: swap[m.group(1)], self.caption)
+        tokens = []
+        for token in self.tokens:
+            word, pos = split_token(token)
+            tokens.append(f"{swap.get(word, word)}/{pos}")
+        return Caption(text, tuple(tokens), self.start_s, self.end_s)
+
     def to_line(self) -> str:
         """The caption as one HumanML3D text line (no newline)."""
         return f"{self.caption}#{' '.join(self.tokens)}#{self.start_s!r}#{self.end_s!r}"

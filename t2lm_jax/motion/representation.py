@@ -146,10 +146,31 @@ def canonical_joints(joints, skeleton: Skeleton = T2M_SKELETON):
     return rot.qrot(face_z[..., None, None, :], positions)
 
 
-@functools.partial(jax.jit, static_argnames=("skeleton", "contact_threshold", "fix_heading_wrap"))
 def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_threshold: float | None = None,
-                       fix_heading_wrap: bool = False):
+                       fix_heading_wrap: bool = False, length_bucket: int | None = 64):
     """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (metres, Y up).
+
+    See `_joints_to_features` for the steps. To avoid one compilation per clip length, the clip is
+    padded to a multiple of `length_bucket` frames by repeating its last frame and the result cut
+    back. That is exact: the only non-local steps are the floor (a minimum, unchanged by repeats)
+    and the facing smoothing, whose 'nearest' boundary already repeats the last frame.
+    `length_bucket=None` compiles for the exact length.
+    """
+    joints = rot._float(joints)
+    _check_joints(joints, skeleton)
+    num_frames = joints.shape[-3]
+    if length_bucket:
+        padded = -(-num_frames // length_bucket) * length_bucket
+        if padded > num_frames:
+            repeat = jnp.broadcast_to(joints[..., -1:, :, :], joints.shape[:-3] + (padded - num_frames,) + joints.shape[-2:])
+            joints = jnp.concatenate([joints, repeat], axis=-3)
+    features = _joints_to_features(joints, skeleton, contact_threshold, fix_heading_wrap)
+    return features[..., : num_frames - 1, :]
+
+
+@functools.partial(jax.jit, static_argnames=("skeleton", "contact_threshold", "fix_heading_wrap"))
+def _joints_to_features(joints, skeleton: Skeleton, contact_threshold: float | None, fix_heading_wrap: bool):
+    """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (jitted, exact length).
 
     Steps of HumanML3D's `process_file`: `canonical_joints` (target bone lengths, floor, origin,
     facing +Z), then foot contacts, root velocities, root height, ric positions, 6-D IK rotations

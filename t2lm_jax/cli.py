@@ -1,0 +1,87 @@
+"""The one entry point: `t2lm <command> --flags`.
+
+Commands:
+  prepare   write a HumanML3D-layout dataset folder from real mocap and print its summary
+            (`--source=deepmimic`: the DeepMimic clips shipped with pybullet)
+  info      print the summary of an existing HumanML3D-layout folder (`--data=DIR --split=train`)
+
+Errors the user can cause (bad flags, files or values) print one line on stderr and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+from absl import flags
+
+from t2lm_jax.errors import T2LMError
+
+FLAGS = flags.FlagValues()
+flags.DEFINE_string("out", None, "Output folder (prepare).", flag_values=FLAGS)
+flags.DEFINE_enum("source", "deepmimic", ["deepmimic"], "Mocap source for prepare.", flag_values=FLAGS)
+flags.DEFINE_list("clips", [], "Only these clips (prepare --source=deepmimic); default all.", flag_values=FLAGS)
+flags.DEFINE_bool("mirror", True, "Also write left-right mirrored copies (prepare).", flag_values=FLAGS)
+flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
+flags.DEFINE_string("data", None, "A HumanML3D-layout folder (info).", flag_values=FLAGS)
+flags.DEFINE_string("split", "train", "Split name (info).", flag_values=FLAGS)
+flags.DEFINE_integer("min_motion_len", None, "Shortest motion the reader keeps (info); default 40 for 22 joints.",
+                     flag_values=FLAGS)
+
+
+def _require(name: str) -> str:
+    value = FLAGS[name].value
+    if not value:
+        raise T2LMError(f"--{name} is required")
+    return value
+
+
+def cmd_prepare() -> None:
+    from t2lm_jax.data.mocap_folder import build_deepmimic_folder
+
+    out = Path(_require("out"))
+    summary = build_deepmimic_folder(out, clips=FLAGS.clips or None, mirror=FLAGS.mirror, overwrite=FLAGS.overwrite)
+    print(summary.table())
+
+
+def cmd_info() -> None:
+    from t2lm_jax.data.humanml3d import HumanML3DDataset
+
+    dataset = HumanML3DDataset(_require("data"), split=FLAGS.split, min_motion_len=FLAGS.min_motion_len)
+    for key, value in dataset.summary().items():
+        print(f"{key:>16}: {value:.4f}" if isinstance(value, float) else f"{key:>16}: {value}")
+
+
+COMMANDS: dict[str, Callable[[], None]] = {"prepare": cmd_prepare, "info": cmd_info}
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Parses flags, runs one command; returns the exit code (2 for user errors)."""
+    argv = list(sys.argv if argv is None else argv)
+    FLAGS.unparse_flags()  # each call starts from the defaults
+    try:
+        rest = FLAGS(argv)
+    except flags.Error as error:
+        print(f"t2lm: error: {error}", file=sys.stderr)
+        return 2
+    commands = ", ".join(COMMANDS)
+    if len(rest) != 2 or rest[1] not in COMMANDS:
+        given = " ".join(rest[1:]) or "nothing"
+        print(f"t2lm: error: expected one command ({commands}), got {given}", file=sys.stderr)
+        return 2
+    try:
+        COMMANDS[rest[1]]()
+    except T2LMError as error:
+        print(f"t2lm {rest[1]}: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

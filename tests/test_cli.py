@@ -1,0 +1,54 @@
+"""The `t2lm` entry point: prepare a real-mocap folder, read it back, and clear errors (exit 2)."""
+
+import numpy as np
+import pytest
+
+from t2lm_jax import cli
+from t2lm_jax.data import humanml3d as hml
+from t2lm_jax.motion import features_to_joints
+
+
+def test_prepare_writes_a_readable_folder(tmp_path, capsys):
+    out = tmp_path / "dm"
+    assert cli.main(["t2lm", "prepare", f"--out={out}", "--clips=walk,getup_faceup,kick"]) == 0
+    table = capsys.readouterr().out
+    assert "dm_getup_faceup" in table and "M_dm_kick" in table and "total: 6 motions" in table
+    assert sorted(hml.read_split(out, "deepmimic")) == sorted(
+        ["dm_walk", "M_dm_walk", "dm_getup_faceup", "M_dm_getup_faceup", "dm_kick", "M_dm_kick"])
+    features = hml.read_motion(out, "dm_getup_faceup")
+    assert features.shape == (75, 263)
+    np.testing.assert_allclose(hml.read_joints(out, "dm_getup_faceup"), features_to_joints(features), atol=1e-6)
+    mirrored_caption = hml.read_texts(hml.text_path(out, "M_dm_kick"))[0]
+    assert "left leg" in mirrored_caption.caption and "left/ADJ" in mirrored_caption.tokens
+    mean, std = hml.read_mean_std(out)
+    assert mean.shape == std.shape == (263,)
+    # The reader keeps the motions of at least 40 frames (getup_faceup and its mirror).
+    assert cli.main(["t2lm", "info", f"--data={out}", "--split=deepmimic"]) == 0
+    info = capsys.readouterr().out
+    assert "motions: 2" in info and "skipped_motions: 4" in info
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["t2lm"], "expected one command"),
+        (["t2lm", "train"], "expected one command"),
+        (["t2lm", "prepare"], "--out is required"),
+        (["t2lm", "prepare", "--no-such-flag"], "no-such-flag"),
+        (["t2lm", "prepare", "--out=OUT", "--clips=moonwalk"], "moonwalk"),
+        (["t2lm", "info", "--data=OUT/missing"], "missing"),
+    ],
+)
+def test_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, message):
+    argv = [a.replace("OUT", str(tmp_path)) for a in argv]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "moonwalk").exists()
+
+
+def test_prepare_refuses_a_non_empty_folder(tmp_path, capsys):
+    (tmp_path / "keep.txt").write_text("mine")
+    assert cli.main(["t2lm", "prepare", f"--out={tmp_path}", "--clips=walk"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (tmp_path / "keep.txt").read_text() == "mine"
