@@ -5,8 +5,8 @@
 For each clip: 22-joint positions at 20 fps (`deepmimic_to_t2m`), HumanML3D features
 (`joints_to_features`), recovery (`features_to_joints`), error against the canonical positions
 (target skeleton, floor, origin, facing +Z) in millimetres, with HumanML3D's exact numerics and
-with the opt-in heading-wrap fix. Conversion time covers reading + features for all clips, after
-one warm-up compile per clip length.
+with the opt-in heading-wrap fix. Conversion time covers reading + features for all clips, with and
+without compilation.
 """
 
 from __future__ import annotations
@@ -28,10 +28,12 @@ def main() -> None:
     args = parser.parse_args()
     clips = list_deepmimic_clips()
 
-    # Warm-up: compile once per distinct clip length (jit caches by shape).
+    # First pass: includes compilation (one per 64-frame length bucket).
+    start = time.perf_counter()
     joints_by_clip = {name: deepmimic_to_t2m(name) for name in clips}
     for joints in joints_by_clip.values():
         joints_to_features(joints).block_until_ready()
+    cold_seconds = time.perf_counter() - start
 
     start = time.perf_counter()
     for name in clips:
@@ -61,7 +63,8 @@ def main() -> None:
     lines += [
         "",
         f"Conversion of all {len(rows)} clips ({total_frames} frames at 20 fps) to features, "
-        f"reading included, after warm-up: {convert_seconds:.3f} s.",
+        f"reading included: {cold_seconds:.3f} s on the first pass (compilation included), "
+        f"{convert_seconds:.3f} s on the second.",
     ]
     text = "\n".join(lines) + "\n"
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -171,3 +171,41 @@ def test_errors():
     with pytest.raises(T2LMError, match="no target bone lengths"):
         from t2lm_jax.motion import KIT_SKELETON
         joints_to_features(np.zeros((3, 21, 3)), KIT_SKELETON)
+
+
+def test_kit_skeleton_21_joints_matches_reference():
+    from t2lm_jax.motion import KIT_SKELETON
+
+    rest = synthetic_clip(8, num_frames=2, skeleton=KIT_SKELETON.with_target_bone_lengths(
+        np.r_[0.0, np.full(20, 0.2)]), bone_scale=1.0)[0]
+    kit = KIT_SKELETON.with_target_from_pose(rest)
+    joints = synthetic_clip(9, num_frames=50, skeleton=kit, turn=0.8)
+    expected, global_positions = reference(joints, kit)
+    with jax.enable_x64():
+        got = np.asarray(joints_to_features(joints, kit))
+        recovered = np.asarray(features_to_joints(got, joints_num=21))
+        fixed = np.asarray(joints_to_features(joints, kit, fix_heading_wrap=True))
+        recovered_fixed = np.asarray(features_to_joints(fixed, joints_num=21))
+    assert got.shape == (49, 251)
+    layout = FeatureLayout(21)
+    np.testing.assert_allclose(got[:, : layout.rotations.start], expected[:, : layout.rotations.start], atol=1e-9)
+    np.testing.assert_allclose(got[:, layout.rotations], expected[:, layout.rotations], atol=3e-7)
+    np.testing.assert_allclose(got[:, layout.local_velocity.start:], expected[:, layout.local_velocity.start:], atol=1e-9)
+    np.testing.assert_allclose(recovered, ref.recover_from_ric(expected, 21), atol=1e-9)
+    # KIT's raw offsets put its right side at +x, so a rest-pose body faces -Z to HumanML3D's IK and
+    # this clip's heading crosses the wrap; with the fix the positions come back exactly.
+    np.testing.assert_allclose(recovered_fixed, global_positions[:-1], atol=1e-9)
+
+
+def test_round_trip_on_every_deepmimic_clip():
+    """Real mocap: recovery reproduces the canonical positions (measured max 0.0004 mm, float32)."""
+    from t2lm_jax.motion import deepmimic_to_t2m, list_deepmimic_clips
+
+    worst_mm = {}
+    for name in list_deepmimic_clips():
+        joints = deepmimic_to_t2m(name)
+        recovered = np.asarray(features_to_joints(joints_to_features(joints)))
+        canonical = np.asarray(canonical_joints(joints))[:-1]
+        worst_mm[name] = 1000 * np.linalg.norm(recovered - canonical, axis=-1).max()
+    assert len(worst_mm) == 20
+    assert max(worst_mm.values()) < 0.01, worst_mm
