@@ -295,7 +295,11 @@ def _resample_clip(clip: _Clip, fps: float) -> _Clip:
 
 
 def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """[..., 4] unit quaternions (w, x, y, z) -> [..., 3, 3] rotation matrices."""
+    """[..., 4] unit quaternions (w, x, y, z) -> [..., 3, 3] rotation matrices.
+
+    numpy float64, like the rest of this reader: `rotations.quat_to_matrix` computes the same in
+    jax, but eager jax calls on many small per-clip shapes cost a compilation each.
+    """
     w, x, y, z = np.moveaxis(q, -1, 0)
     return np.stack([
         np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
