@@ -198,7 +198,7 @@ def test_kit_skeleton_21_joints_matches_reference():
 
 
 def test_round_trip_on_every_deepmimic_clip():
-    """Real mocap: recovery reproduces the canonical positions (measured max 0.0004 mm, float32)."""
+    """Real mocap: recovery reproduces the canonical positions (measured max 0.0011 mm, float32)."""
     from t2lm_jax.motion import deepmimic_to_t2m, list_deepmimic_clips
 
     worst_mm = {}
