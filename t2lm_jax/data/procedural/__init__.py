@@ -1,0 +1,1 @@
+"""Procedural motion for the starter corpus (see `body` for the building blocks)."""
