@@ -317,3 +317,16 @@ def bump(num_frames: int, start: int, peak: int, end: int) -> np.ndarray:
     rise = smoothstep((t - start) / max(peak - start, 1))
     fall = smoothstep((end - t) / max(end - peak, 1))
     return np.where(t <= peak, rise, fall)
+
+
+@dataclasses.dataclass
+class ActionSample:
+    """One generated action: its pose track, its family name and the parameters captions describe.
+
+    `params` holds only JSON-serialisable values (str, int, float, bool, None); every family
+    documents its keys in its generator's docstring.
+    """
+
+    family: str
+    params: dict
+    track: PoseTrack
