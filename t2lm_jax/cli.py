@@ -1,8 +1,10 @@
 """The one entry point: `t2lm <command> --flags`.
 
 Commands:
-  prepare   write a HumanML3D-layout dataset folder from real mocap and print its summary
-            (`--source=deepmimic`: the DeepMimic clips shipped with pybullet)
+  prepare   write a HumanML3D-layout dataset folder and print its summary
+            (`--source=starter`, the default: the starter corpus of procedural motions, DeepMimic clips
+            and multi-action transition references, `--size=N --seed=S --transitions=N`;
+            `--source=deepmimic`: only the DeepMimic clips shipped with pybullet, `--clips --mirror`)
   info      print the summary of an existing HumanML3D-layout folder (`--data=DIR --split=train`)
 
 Errors the user can cause (bad flags, files or values) print one line on stderr and exit with code 2.
@@ -20,7 +22,13 @@ from t2lm_jax.errors import T2LMError
 
 FLAGS = flags.FlagValues()
 flags.DEFINE_string("out", None, "Output folder (prepare).", flag_values=FLAGS)
-flags.DEFINE_enum("source", "deepmimic", ["deepmimic"], "Mocap source for prepare.", flag_values=FLAGS)
+flags.DEFINE_enum("source", "starter", ["starter", "deepmimic"],
+                  "What prepare builds: the starter corpus, or the DeepMimic clips only.", flag_values=FLAGS)
+flags.DEFINE_integer("seed", 0, "Random seed of the starter corpus (prepare).", flag_values=FLAGS)
+flags.DEFINE_integer("size", None, "Procedural motions in the starter corpus (prepare); default 3000.",
+                     flag_values=FLAGS)
+flags.DEFINE_integer("transitions", None, "Multi-action reference sequences in the starter corpus (prepare); "
+                     "default 32.", flag_values=FLAGS)
 flags.DEFINE_list("clips", [], "Only these clips (prepare --source=deepmimic); default all.", flag_values=FLAGS)
 flags.DEFINE_bool("mirror", True, "Also write left-right mirrored copies (prepare).", flag_values=FLAGS)
 flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
@@ -37,11 +45,29 @@ def _require(name: str) -> str:
     return value
 
 
-def cmd_prepare() -> None:
-    from t2lm_jax.data.mocap_folder import build_deepmimic_folder
+def _only_for(source: str, names: Sequence[str]) -> None:
+    for name in names:
+        if FLAGS[name].present:
+            raise T2LMError(f"--{name} applies to --source={source} only (got --source={FLAGS.source})")
 
+
+def cmd_prepare() -> None:
     out = Path(_require("out"))
-    summary = build_deepmimic_folder(out, clips=FLAGS.clips or None, mirror=FLAGS.mirror, overwrite=FLAGS.overwrite)
+    if FLAGS.source == "deepmimic":
+        _only_for("starter", ["seed", "size", "transitions"])
+        from t2lm_jax.data.mocap_folder import build_deepmimic_folder
+
+        summary = build_deepmimic_folder(out, clips=FLAGS.clips or None, mirror=FLAGS.mirror,
+                                         overwrite=FLAGS.overwrite)
+        print(summary.table())
+        return
+    _only_for("deepmimic", ["clips", "mirror"])
+    from t2lm_jax.data import starter_corpus
+
+    size = starter_corpus.DEFAULT_SIZE if FLAGS.size is None else FLAGS.size
+    transitions = starter_corpus.DEFAULT_TRANSITIONS if FLAGS.transitions is None else FLAGS.transitions
+    summary = starter_corpus.build_starter_corpus(out, seed=FLAGS.seed, size=size, transitions=transitions,
+                                                  overwrite=FLAGS.overwrite)
     print(summary.table())
 
 

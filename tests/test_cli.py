@@ -1,4 +1,5 @@
-"""The `t2lm` entry point: prepare a real-mocap folder, read it back, and clear errors (exit 2)."""
+"""The `t2lm` entry point: prepare the starter corpus or a real-mocap folder, read it back, and clear
+errors (exit 2, one line, nothing written)."""
 
 import numpy as np
 import pytest
@@ -8,9 +9,26 @@ from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.motion import features_to_joints
 
 
+def test_prepare_starter_corpus_by_default(tmp_path, capsys):
+    out = tmp_path / "starter"
+    assert cli.main(["t2lm", "prepare", f"--out={out}", "--size=20", "--transitions=2", "--seed=3"]) == 0
+    table = capsys.readouterr().out
+    for row in ("walk", "wave", "deepmimic", "transitions", "total", "hours"):
+        assert row in table
+    procedural = sorted(hml.read_split(out, "train") + hml.read_split(out, "val") + hml.read_split(out, "test"))
+    assert procedural == [f"sp_{i:06d}" for i in range(20)]
+    assert hml.read_split(out, "transitions") == ["tr_000", "tr_001"]
+    assert (out / "transitions.json").exists() and hml.read_split(out, "deepmimic")
+    assert cli.main(["t2lm", "info", f"--data={out}", "--split=train"]) == 0
+    assert "motions:" in capsys.readouterr().out
+    # A second run needs --overwrite.
+    assert cli.main(["t2lm", "prepare", f"--out={out}", "--size=20"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+
+
 def test_prepare_writes_a_readable_folder(tmp_path, capsys):
     out = tmp_path / "dm"
-    assert cli.main(["t2lm", "prepare", f"--out={out}", "--clips=walk,getup_faceup,kick"]) == 0
+    assert cli.main(["t2lm", "prepare", "--source=deepmimic", f"--out={out}", "--clips=walk,getup_faceup,kick"]) == 0
     table = capsys.readouterr().out
     assert "dm_getup_faceup" in table and "M_dm_kick" in table and "total: 6 motions" in table
     assert sorted(hml.read_split(out, "deepmimic")) == sorted(
@@ -35,7 +53,15 @@ def test_prepare_writes_a_readable_folder(tmp_path, capsys):
         (["t2lm", "train"], "expected one command"),
         (["t2lm", "prepare"], "--out is required"),
         (["t2lm", "prepare", "--no-such-flag"], "no-such-flag"),
-        (["t2lm", "prepare", "--out=OUT", "--clips=moonwalk"], "moonwalk"),
+        (["t2lm", "prepare", "--source=deepmimic", "--out=OUT/moonwalk", "--clips=moonwalk"], "moonwalk"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=0"], "--size"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=-4"], "--size"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=many"], "size"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--seed=-1"], "--seed"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--transitions=-2"], "--transitions"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=bvh"], "source"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--clips=walk"], "--clips applies to --source=deepmimic"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=deepmimic", "--size=10"], "--size applies to --source=starter"),
         (["t2lm", "info", "--data=OUT/missing"], "missing"),
     ],
 )
@@ -47,8 +73,10 @@ def test_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, message):
     assert not (tmp_path / "moonwalk").exists()
 
 
-def test_prepare_refuses_a_non_empty_folder(tmp_path, capsys):
+@pytest.mark.parametrize("source_flags", [["--source=deepmimic", "--clips=walk"], ["--size=5"]])
+def test_prepare_refuses_a_non_empty_folder(tmp_path, capsys, source_flags):
     (tmp_path / "keep.txt").write_text("mine")
-    assert cli.main(["t2lm", "prepare", f"--out={tmp_path}", "--clips=walk"]) == 2
+    assert cli.main(["t2lm", "prepare", f"--out={tmp_path}", *source_flags]) == 2
     assert "--overwrite" in capsys.readouterr().err
     assert (tmp_path / "keep.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]

@@ -257,12 +257,27 @@ def recover_root(features):
     return root_quat, position
 
 
-@functools.partial(jax.jit, static_argnames=("joints_num",))
-def features_to_joints(features, joints_num: int = 22):
+def features_to_joints(features, joints_num: int = 22, length_bucket: int | None = 64):
     """Joint positions [..., T, J, 3] from HumanML3D features [..., T, D] (`recover_from_ric`).
 
-    Differentiable, jit/vmap friendly.
+    Differentiable, vmap friendly. Recovery only looks back in time, so the features are padded
+    with zeros to a multiple of `length_bucket` frames (one compilation per bucket) and the result
+    cut back, exactly; `length_bucket=None` compiles for the exact length.
     """
+    features = rot._float(features)
+    num_frames = features.shape[-2] if features.ndim >= 2 else 0
+    if length_bucket and features.ndim >= 2:
+        padded = -(-num_frames // length_bucket) * length_bucket
+        if padded > num_frames:
+            pad = [(0, 0)] * features.ndim
+            pad[-2] = (0, padded - num_frames)
+            features = jnp.pad(features, pad)
+    return _features_to_joints(features, joints_num)[..., :num_frames, :, :]
+
+
+@functools.partial(jax.jit, static_argnames=("joints_num",))
+def _features_to_joints(features, joints_num: int):
+    """`features_to_joints` for the exact length (jitted)."""
     features = rot._float(features)
     layout = FeatureLayout(joints_num)
     if features.ndim < 2 or features.shape[-1] != layout.dim:

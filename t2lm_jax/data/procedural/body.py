@@ -130,6 +130,15 @@ class PoseTrack:
     def num_frames(self) -> int:
         return int(self.angles.shape[0])
 
+    def held_to(self, num_frames: int) -> "PoseTrack":
+        """This track extended to at least `num_frames` by holding its last frame (standing still)."""
+        extra = num_frames - self.num_frames
+        if extra <= 0:
+            return self
+        hold = lambda values: np.concatenate([values, np.repeat(values[-1:], extra, axis=0)])
+        free = np.concatenate([self.free_velocity, np.full((extra, 2), np.nan)])
+        return PoseTrack(hold(self.angles), hold(self.heading), hold(self.planted), hold(self.lift), free)
+
     def copy(self) -> "PoseTrack":
         return PoseTrack(*(np.array(getattr(self, f.name)) for f in dataclasses.fields(self)))
 

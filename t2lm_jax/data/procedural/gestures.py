@@ -41,7 +41,7 @@ from t2lm_jax.data.procedural.body import (
 
 DEG = np.pi / 180.0
 MAX_FRAMES = 196
-MIN_FRAMES = 40
+MIN_FRAMES = 41  # features have T - 1 frames; HumanML3D's reader keeps 40 or more
 _WRIST = {"left": L_WRIST, "right": R_WRIST}
 _SHOULDER_JOINT = {"left": L_SHOULDER, "right": R_SHOULDER}
 _OTHER = {"left": "right", "right": "left"}

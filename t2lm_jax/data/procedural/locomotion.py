@@ -52,7 +52,7 @@ from t2lm_jax.data.procedural.body import (
 
 GRAVITY = 9.81
 MAX_FRAMES = 196
-MIN_FRAMES = 40
+MIN_FRAMES = 41  # features have T - 1 frames; HumanML3D's reader keeps 40 or more
 SWING, FLAT, TOE, HEEL = 0, 1, 2, 3
 _SIGN = {"left": 1.0, "right": -1.0}
 _LEG_JOINTS = {"left": (L_HIP, L_KNEE, L_ANKLE), "right": (R_HIP, R_KNEE, R_ANKLE)}
@@ -850,6 +850,7 @@ def side_step(rng: np.random.Generator, body: Body) -> ActionSample:
     step_frames = rng.uniform(9, 12)
     track = _lateral(rng, body, side, 2 * steps, stride, step_frames, 0.6 * step_frames, int(rng.integers(3, 9)),
                      int(rng.integers(10, 16)))
+    track = track.held_to(MIN_FRAMES)
     return ActionSample("side_step", dict(side=side, steps=steps, _step_m=round(float(stride), 3)), track)
 
 
@@ -917,6 +918,7 @@ def turn(rng: np.random.Generator, body: Body) -> ActionSample:
     for arm in SIDES:
         track.shoulder_abduct(arm, 0.08)
         track.elbow_flex(arm, 0.3)
+    track = track.held_to(MIN_FRAMES)
     return ActionSample("turn", dict(side=side, angle_deg=angle, _steps=num_steps), track)
 
 

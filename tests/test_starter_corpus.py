@@ -1,0 +1,503 @@
+"""The starter corpus: caption lexicon and phrasing, and a small real build checked file by file.
+
+Caption/motion agreement is measured on the stored joints with numpy (root path, wrist motion,
+facing direction), from what the caption text says.
+"""
+
+import itertools
+import json
+import re
+
+import numpy as np
+import pytest
+
+from t2lm_jax.data import humanml3d as hml
+from t2lm_jax.data import starter_corpus as sc
+from t2lm_jax.data.procedural import captions as caps
+from t2lm_jax.data.procedural.body import ActionSample
+from t2lm_jax.errors import T2LMError
+from t2lm_jax.motion import canonical_joints, features_to_joints
+
+SIZE, TRANSITIONS = 60, 6
+L_HIP, R_HIP, L_FOOT_JOINTS, R_FOOT_JOINTS = 1, 2, (7, 10), (8, 11)
+L_SHOULDER, R_SHOULDER, L_WRIST, R_WRIST = 16, 17, 20, 21
+
+# Parameter values per family (FAMILIES.md), expanded to every combination.
+GRID = {
+    "walk": dict(direction=["forward", "backward"], speed=["slow", "normal", "fast"],
+                 path=[("straight", None, 0), ("circle", "left", 300), ("circle", "right", 360),
+                       ("turn", "left", 45), ("turn", "right", 90), ("turn", "left", 135), ("turn", "right", 180)],
+                 steps=[1, 6, 30]),
+    "walk_sideways": dict(side=["left", "right"], speed=["slow", "normal", "fast"], steps=[1, 4, 30]),
+    "run": dict(speed=["jog", "run", "sprint"],
+                path=[("straight", None, 0), ("turn", "left", 90), ("turn", "right", 180), ("turn", "left", 73)]),
+    "jump": dict(kind=["in_place", "forward"], count=[1, 2, 3], height=["low", "high"], distance_m=[0.0]),
+    "turn": dict(side=["left", "right"], angle_deg=[45, 90, 135, 180, 270, 360]),
+    "side_step": dict(side=["left", "right"], steps=[1, 2, 3, 4]),
+    "hop": dict(foot=["left", "right"], count=[2, 3, 6], direction=["in_place", "forward"]),
+    "squat": dict(count=[1, 2, 3], depth=["shallow", "deep"], arms=["forward", "down"]),
+    "sit": dict(kind=["sit_down", "stand_up", "sit_down_and_stand_up"]),
+    "wave": dict(hand=["left", "right", "both"], count=[2, 3, 4, 5]),
+    "raise_arms": dict(arms=["left", "right", "both"], direction=["up", "forward", "sideways"], count=[1, 2]),
+    "clap": dict(count=[2, 5, 8], position=["front", "overhead"]),
+    "punch": dict(hand=["left", "right", "alternate"], count=[1, 2, 6]),
+    "kick": dict(leg=["left", "right"], count=[1, 2, 3], height=["low", "high"], direction=["forward", "side"]),
+    "bow": dict(depth=["slight", "deep"], count=[1, 2]),
+    "stretch": dict(kind=[("arms_up", None), ("side_bend", "left"), ("side_bend", "right"), ("toe_touch", None)]),
+}
+
+
+def grid_params(family):
+    keys = list(GRID[family])
+    for combo in itertools.product(*GRID[family].values()):
+        params = {}
+        for key, value in zip(keys, combo):
+            if family in ("walk", "run") and key == "path":
+                params["path"], params["turn_side"], params["turn_deg"] = value
+            elif family == "stretch":
+                params["kind"], params["side"] = value
+            else:
+                params[key] = value
+        params["_extra"] = 1.5  # underscore keys are ignored
+        yield params
+
+
+COUNT_WORDS = {1: ("once", "a", "one"), 2: ("twice", "two"), 3: ("three",), 4: ("four",), 5: ("five",), 6: ("six",),
+               7: ("seven",), 8: ("eight",)}
+
+
+def expected_words(family, params):
+    """Word groups each caption must contain one of (the parameters said in words)."""
+    groups = []
+    for key in ("side", "hand", "foot", "leg", "arms", "turn_side"):
+        value = params.get(key)
+        if value in ("left", "right"):
+            groups.append({value})
+        elif value == "both":
+            groups.append({"both"})
+    if family in ("jump", "hop", "squat", "clap", "punch", "kick", "wave", "bow"):
+        groups.append(set(COUNT_WORDS[params["count"]]))
+    if family == "raise_arms" and params["count"] == 2:
+        groups.append({"twice", "two"})
+    if family == "side_step":
+        groups.append(set(COUNT_WORDS[params["steps"]]))
+    speed = {"slow": {"slowly", "slow"}, "fast": {"quickly", "fast", "briskly", "quick", "brisk"},
+             "jog": {"jog", "jogs", "jogging", "slowly"}, "sprint": {"sprints", "dashes", "fast", "sprint"}}
+    if family in ("walk", "walk_sideways", "run") and params["speed"] in speed:
+        groups.append(speed[params["speed"]])
+    if params.get("direction") == "backward":
+        groups.append({"backward", "backwards", "backs"})
+    if family == "jump":
+        groups.append({"high", "big"} if params["height"] == "high" else {"small", "low", "little", "lightly"})
+    if family == "squat":
+        groups.append({"deep", "deeply", "low", "all"} if params["depth"] == "deep" else {"shallow", "half", "slightly", "little", "halfway"})
+    if family == "bow":
+        groups.append({"deep", "deeply", "low"} if params["depth"] == "deep" else {"slight", "slightly", "small", "little"})
+    if family == "punch" and params["hand"] == "alternate":
+        groups.append({"alternating", "each"})
+    if family == "kick":
+        groups.append({"side", "sideways"} if params["direction"] == "side" else {"forward", "front"})
+    if family == "clap":
+        groups.append({"overhead", "head"} if params["position"] == "overhead" else {"front"})
+    return groups
+
+
+def caption_words(caption):
+    return set(re.findall(r"[a-z0-9]+", caption.caption.lower()))
+
+
+def lemmas(caption):
+    return {token.rpartition("/")[0] for token in caption.tokens}
+
+
+# ----------------------------------------------------------------------------------------------------
+# Captions
+# ----------------------------------------------------------------------------------------------------
+
+
+def test_every_template_word_is_in_the_lexicon():
+    for text in caps.template_texts():
+        for word in caps.words_of(text):
+            assert word in caps.LEXICON, (word, text)
+    # Every template of every family, for every parameter combination and many random synonym picks.
+    for family in caps.FAMILY_TEMPLATES:
+        for params in grid_params(family):
+            for seed in range(12):
+                for template in caps.FAMILY_TEMPLATES[family](dict(params), np.random.default_rng(seed)):
+                    for subject in caps.SUBJECTS:
+                        caption = caps.tag(caps._fill(template, subject, np.random.default_rng(seed)))
+                        assert all(t.rpartition("/")[2] in caps.POS_TAGS for t in caption.tokens)
+                        assert len(caption.tokens) == len(caption.caption.split())
+
+
+def test_unknown_words_and_values_raise():
+    with pytest.raises(caps.CaptionError, match="moonwalks"):
+        caps.tag("a person moonwalks")
+    with pytest.raises(caps.CaptionError, match="VERB"):
+        caps.tag("a person turns left/VERB")
+    with pytest.raises(caps.CaptionError, match="breakdance"):
+        caps.captions_for(ActionSample("breakdance", {}, None), np.random.default_rng(0))
+    with pytest.raises(caps.CaptionError, match="hand"):
+        caps.captions_for(ActionSample("wave", {"hand": "middle", "count": 2}, None), np.random.default_rng(0))
+    with pytest.raises(caps.CaptionError, match="count"):
+        caps.captions_for(ActionSample("wave", {"hand": "left"}, None), np.random.default_rng(0))
+
+
+def test_tagging_follows_humanml3d_token_style():
+    caption = caps.tag("a person slowly walks backward, then turns to the left/NOUN by ninety degrees")
+    assert caption.caption == "a person slowly walks backward, then turns to the left by ninety degrees."
+    assert " ".join(caption.tokens) == ("a/DET person/NOUN slowly/ADV walk/VERB backward/ADV then/ADV turn/VERB "
+                                        "to/ADP the/DET left/NOUN by/ADP ninety/NUM degree/NOUN")
+    assert caps.number_words(135) == "one hundred and thirty five"
+    assert caps.number_words(40) == "forty"
+
+
+def test_three_phrasings_that_say_the_parameters():
+    for family in caps.FAMILY_TEMPLATES:
+        for index, params in enumerate(grid_params(family)):
+            rng = np.random.default_rng(index)
+            captions = caps.captions_for(ActionSample(family, params, None), rng)
+            assert len(captions) == 3 and len({c.caption for c in captions}) == 3
+            for caption in captions:
+                assert lemmas(caption) & caps.FAMILY_KEYWORDS[family], (family, caption.caption)
+                words = caption_words(caption)
+                for group in expected_words(family, params):
+                    assert words & group, (family, params, caption.caption, group)
+                if family in ("turn",) or params.get("path") == "turn":
+                    assert parse_angle(caption.caption) == (params.get("angle_deg") or params["turn_deg"]) or \
+                        params.get("turn_deg") == 73, caption.caption
+
+
+def test_subjects_and_structures_vary():
+    sample = ActionSample("walk", {"direction": "backward", "speed": "slow", "path": "straight", "turn_side": None,
+                                   "turn_deg": 0, "steps": 6}, None)
+    texts = [c.caption for seed in range(30) for c in caps.captions_for(sample, np.random.default_rng(seed))]
+    subjects = {s for s in caps.SUBJECTS for t in texts if t.startswith(s + " ")}
+    assert len(subjects) >= 5
+    assert len(set(texts)) >= 15
+    assert any(t.startswith("a person slowly walks backward") or "slowly walks backward" in t for t in texts)
+
+
+def test_chain_captions_name_every_action_in_order():
+    walk = ActionSample("walk", {"direction": "forward", "speed": "fast", "path": "straight", "turn_side": None,
+                                 "turn_deg": 0, "steps": 8}, None)
+    turn = ActionSample("turn", {"side": "left", "angle_deg": 180}, None)
+    wave = ActionSample("wave", {"hand": "right", "count": 3}, None)
+    for samples in ([walk, turn], [walk, turn, wave]):
+        captions = caps.chain_caption(samples, np.random.default_rng(1))
+        assert len({c.caption for c in captions}) == 3
+        for caption in captions:
+            text = caption.caption
+            assert text.index("walk") < text.index("turn")
+            assert "left" in text and ("then" in text or "after that" in text)
+            if len(samples) == 3:
+                assert text.index("turn") < text.rindex("wave") and "right" in text
+
+
+# ----------------------------------------------------------------------------------------------------
+# A small build
+# ----------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    root = tmp_path_factory.mktemp("starter") / "corpus"
+    summary = sc.build_starter_corpus(root, seed=0, size=SIZE, transitions=TRANSITIONS, progress=False)
+    return root, summary
+
+
+def load(root, motion_id):
+    return hml.read_motion(root, motion_id), hml.read_joints(root, motion_id), hml.read_texts(hml.text_path(root, motion_id))
+
+
+def metadata(root):
+    return json.loads((root / sc.METADATA_FILE).read_text())["motions"]
+
+
+def test_folder_layout_splits_and_summary(corpus):
+    root, summary = corpus
+    procedural = [f"sp_{i:06d}" for i in range(SIZE)]
+    train, val, test = (hml.read_split(root, s) for s in ("train", "val", "test"))
+    assert sorted(train + val + test) == procedural and val and test
+    assert not set(train) & set(val) and not set(train) & set(test) and not set(val) & set(test)
+    deepmimic = hml.read_split(root, "deepmimic")
+    transitions = hml.read_split(root, "transitions")
+    assert all(re.match(r"^(M_)?dm_[a-z_0-9]+(_c\d)?$", m) for m in deepmimic)
+    assert {"M_dm_spin", "dm_spin_c0", "M_dm_spin_c0", "dm_walk"} <= set(deepmimic)
+    assert transitions == [f"tr_{i:03d}" for i in range(TRANSITIONS)]
+    assert sorted(hml.read_split(root, "all")) == sorted(procedural + deepmimic + transitions)
+    mean, std = hml.read_mean_std(root)
+    assert mean.shape == std.shape == (263,) and np.all(std > 0)
+    rows = {row[0]: row for row in summary.rows}
+    assert set(caps.FAMILY_TEMPLATES) | {"deepmimic", "transitions"} == set(rows)
+    assert rows["transitions"][1] == TRANSITIONS and rows["deepmimic"][1] == len(deepmimic)
+    assert sum(rows[f][1] for f in caps.FAMILY_TEMPLATES) == SIZE
+    assert summary.motions == SIZE + len(deepmimic) + TRANSITIONS
+    table = summary.table()
+    assert "walk" in table and "deepmimic" in table and "transitions" in table and "hours" in table
+    # Every family appears at least twice in 60 draws of the weighted cycle (walk twice as often).
+    families = [m["family"] for k, m in metadata(root).items() if k.startswith("sp_")]
+    assert min(families.count(f) for f in caps.FAMILY_TEMPLATES) >= 3
+    assert families.count("walk") >= 2 * min(families.count(f) for f in caps.FAMILY_TEMPLATES) - 1
+
+
+def test_round_trip_of_every_motion(corpus):
+    root, _ = corpus
+    for motion_id in hml.read_split(root, "all"):
+        features, joints, _ = load(root, motion_id)
+        frames = features.shape[0]
+        assert joints.shape == (frames, 22, 3)
+        recovered = np.asarray(features_to_joints(features, length_bucket=256))
+        np.testing.assert_allclose(recovered, joints, atol=1e-5, err_msg=motion_id)
+    # Every procedural motion against the canonical form of its generated joints (repeating the last
+    # frame up to one length keeps one compilation and changes nothing). The corpus' features use
+    # fix_heading_wrap, so turns and circles of any angle come back too.
+    procedural = [m for m in hml.read_split(root, "all") if m.startswith("sp_")]
+    for motion_id in procedural:
+        generated = sc.generate_procedural(0, int(motion_id[3:]))
+        _, joints, _ = load(root, generated.motion_id)
+        padded = np.concatenate([generated.joints, np.repeat(generated.joints[-1:], 256 - len(generated.joints), 0)])
+        canonical = np.asarray(canonical_joints(padded.astype(np.float32)))[: len(generated.joints) - 1]
+        np.testing.assert_allclose(joints, canonical, atol=1e-4, err_msg=motion_id)
+
+
+def test_feet_on_the_floor(corpus):
+    root, _ = corpus
+    for motion_id in hml.read_split(root, "all"):
+        if motion_id.startswith(("dm_", "M_dm_")):
+            continue  # mocap: getups and rolls have hands or the back on the floor
+        _, joints, _ = load(root, motion_id)
+        feet = joints[:, list(L_FOOT_JOINTS + R_FOOT_JOINTS), 1]
+        assert feet.min() > -0.01, motion_id
+        assert feet.min() < 0.02, motion_id
+        # The lower foot touches the floor on almost every frame (no floating), except flights.
+        assert np.median(feet.min(axis=1)) < 0.03, motion_id
+
+
+def heading_change_deg(joints):
+    """Total change of the facing direction (degrees, left positive) from hips and shoulders."""
+    across = (joints[:, L_HIP] - joints[:, R_HIP]) + (joints[:, L_SHOULDER] - joints[:, R_SHOULDER])
+    forward = np.cross(across, np.array([0.0, 1.0, 0.0]))
+    angle = np.unwrap(np.arctan2(forward[:, 0], forward[:, 2]))
+    settle = slice(-5, None)
+    return np.degrees(np.mean(angle[settle]) - np.mean(angle[:5]))
+
+
+NUMBER = {w: i for i, w in enumerate(caps._ONES)} | {w: 10 * i for i, w in enumerate(caps._TENS) if w != "_"}
+
+
+def parse_angle(text):
+    """The turn angle a caption names (degrees), read the way a person would."""
+    words = re.findall(r"[a-z0-9]+", text.lower())
+    if "degrees" in words:
+        end = words.index("degrees")
+        start = end
+        while start > 0 and (words[start - 1] in NUMBER or words[start - 1] in ("hundred", "and") or words[start - 1].isdigit()):
+            start -= 1
+        phrase = [w for w in words[start:end] if w != "and"]
+        if len(phrase) == 1 and phrase[0].isdigit():
+            return int(phrase[0])
+        total, current = 0, 0
+        for w in phrase:
+            if w == "hundred":
+                current *= 100
+            else:
+                current += NUMBER[w]
+        return total + current
+    if "all the way around" in text or "full circle" in text:
+        return 360
+    if "three quarters" in text:
+        return 270
+    if "quarter of the way" in text:
+        return 90
+    if "around" in words:
+        return 180
+    if "slightly" in words or "a little" in text:
+        return 45
+    if "sharply" in words:
+        return 135
+    return 90
+
+
+def side_of(text):
+    words = re.findall(r"[a-z]+", text)
+    return ("left" in words) - ("right" in words)
+
+
+def root_path(joints):
+    return np.linalg.norm(np.diff(joints[:, 0, [0, 2]], axis=0), axis=1).sum()
+
+
+def wrist_motion(joints, wrist):
+    relative = joints[:, wrist] - joints[:, 0]
+    return np.linalg.norm(np.diff(relative, axis=0), axis=1).sum()
+
+
+def check_agreement(family, joints, texts):
+    """What every caption says, measured on joints [T, 22, 3] (canonical: first frame faces +Z)."""
+    for text in texts:
+        words = set(re.findall(r"[a-z]+", text))
+        circle = bool(words & {"circle", "circles"})
+        turning = bool(words & {"turns", "turning"})
+        if family == "walk":
+            assert root_path(joints) > 0.5, text
+            if not circle and not turning:
+                net = joints[-1, 0, 2] - joints[0, 0, 2]
+                assert (net < -0.3) if words & {"backward", "backwards"} else (net > 0.3), (text, net)
+        if family == "turn" or (family in ("walk", "run") and turning and not circle):
+            change = heading_change_deg(joints)
+            named = parse_angle(text) * side_of(text)
+            assert abs(change - named) < 30, (text, change)
+        if family == "walk" and circle:
+            assert abs(heading_change_deg(joints)) > 240 and np.sign(heading_change_deg(joints)) == side_of(text), text
+        if family == "wave":
+            left, right = wrist_motion(joints, L_WRIST), wrist_motion(joints, R_WRIST)
+            if "both" in words:
+                assert min(left, right) > 0.5, (text, left, right)
+            elif "left" in words:
+                assert left > 0.5 and right < 0.25 * left, (text, left, right)
+            else:
+                assert right > 0.5 and left < 0.25 * right, (text, left, right)
+        if family == "walk_sideways" or family == "side_step":
+            lateral = joints[-1, 0, 0] - joints[0, 0, 0]  # +x is the body's left in the first frame
+            assert lateral * side_of(text) > 0.15, (text, lateral)
+
+
+def test_captions_agree_with_the_stored_motions(corpus):
+    root, _ = corpus
+    for motion_id, meta in metadata(root).items():
+        if meta["source"] != "procedural":
+            continue
+        _, joints, captions = load(root, motion_id)
+        check_agreement(meta["family"], joints.astype(np.float64), [c.caption for c in captions])
+
+
+@pytest.mark.parametrize("family", ["walk", "turn", "wave", "walk_sideways", "side_step"])
+def test_captions_agree_with_more_generated_motions(family):
+    # More samples of the families whose captions are checked against the motion (no features needed:
+    # the generated world joints face +Z at the start like the stored ones).
+    cycle = sc.family_cycle(list(caps.FAMILY_TEMPLATES))
+    positions = [p for p, name in enumerate(cycle) if name == family]
+    for index in [p + len(cycle) * k for k in range(12) for p in positions][:18]:
+        generated = sc.generate_procedural(0, index)
+        assert generated.family == family
+        joints = generated.joints - generated.joints[:1, :1] * np.array([1.0, 0.0, 1.0])
+        check_agreement(family, joints, [c.caption for c in generated.captions])
+
+
+def test_tokens_and_family_words(corpus):
+    root, _ = corpus
+    meta = metadata(root)
+    for motion_id in hml.read_split(root, "all"):
+        captions = hml.read_texts(hml.text_path(root, motion_id))
+        assert captions
+        for caption in captions:
+            assert caption.tokens and all(pos in caps.POS_TAGS for pos in caption.pos_tags), caption
+            assert all(word == word.lower() for word in caption.words)
+        if meta[motion_id]["source"] == "procedural":
+            assert len(captions) == 3 and len({c.caption for c in captions}) == 3
+            for caption in captions:
+                assert caption.is_whole_clip
+                assert lemmas(caption) & caps.FAMILY_KEYWORDS[meta[motion_id]["family"]], caption.caption
+
+
+def test_the_folder_loads_for_each_split(corpus):
+    root, _ = corpus
+    for split in ("train", "val", "test", "deepmimic"):
+        dataset = hml.HumanML3DDataset(root, split=split)
+        assert len(dataset) > 0, split
+        record = dataset.get(0, np.random.default_rng(0))
+        assert record.motion.shape == (record.length, 263) and np.all(np.isfinite(record.motion))
+    train = hml.HumanML3DDataset(root, split="train")
+    assert train.summary()["motions"] == len(hml.read_split(root, "train")) - train.skipped_motions
+    assert train.skipped_motions <= 2  # generators aim for 40..196 frames
+    # Long transition sequences load with a larger limit; their segment lines become crops.
+    transitions = hml.HumanML3DDataset(root, split="transitions", max_motion_len=2000)
+    assert transitions.summary()["motions"] == TRANSITIONS
+    assert any(not entry.is_whole_clip for entry in transitions.entries)
+
+
+def test_transitions_json_matches_the_stored_motions(corpus):
+    root, _ = corpus
+    references = json.loads((root / sc.TRANSITIONS_FILE).read_text())
+    assert references["fps"] == 20 and references["blend_frames"] == sc.BLEND_FRAMES
+    assert sorted(references["sequences"]) == hml.read_split(root, "transitions")
+    for motion_id, reference in references["sequences"].items():
+        features, joints, captions = load(root, motion_id)
+        segments = reference["segments"]
+        assert reference["num_frames"] == features.shape[0]
+        assert 2 <= len(segments) <= 3 and len({s["family"] for s in segments}) == len(segments)
+        assert segments[0]["start"] == 0 and segments[-1]["end"] == features.shape[0]
+        for previous, following in zip(segments, segments[1:]):
+            assert previous["end"] == following["start"]
+        for segment, blend in zip(segments[1:], reference["blends"]):
+            assert blend[0] == segment["start"] and blend[1] - blend[0] == sc.BLEND_FRAMES
+        for segment in segments:
+            assert segment["end"] - segment["start"] >= 30
+            assert len(segment["captions"]) == 3
+            for text in segment["captions"]:
+                assert lemmas(caps.tag(text.rstrip("."))) & caps.FAMILY_KEYWORDS[segment["family"]], text
+        whole = [c for c in captions if c.is_whole_clip]
+        crops = [c for c in captions if not c.is_whole_clip]
+        assert [c.caption for c in whole] == reference["captions"] and len(whole) == 3
+        assert [c.frame_range() for c in crops] == [(s["start"], s["end"]) for s in segments]
+        assert [c.caption for c in crops] == [s["captions"][0] for s in segments]
+        # Natural transitions: no joint jumps faster at a junction than anywhere inside the segments.
+        speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(axis=1)
+        inside = np.ones(len(speed), bool)
+        for start, end in reference["blends"]:
+            inside[max(start - 3, 0):end + 3] = False
+        for start, end in reference["blends"]:
+            assert speed[max(start - 3, 0):end + 3].max() <= max(0.08, 1.25 * speed[inside].max()), motion_id
+
+
+def test_builds_are_deterministic(corpus, tmp_path):
+    root, _ = corpus
+    again = tmp_path / "again"
+    sc.build_starter_corpus(again, seed=0, size=SIZE, transitions=TRANSITIONS, progress=False)
+    files = sorted(p.relative_to(root) for p in root.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
+    for name in files:
+        assert (root / name).read_bytes() == (again / name).read_bytes(), name
+    # Another seed gives other motions and captions; a smaller size gives the same first motions.
+    other = tmp_path / "other"
+    sc.build_starter_corpus(other, seed=1, size=20, transitions=1, progress=False, deepmimic=False)
+    assert (other / "new_joint_vecs/sp_000003.npy").read_bytes() != (root / "new_joint_vecs/sp_000003.npy").read_bytes()
+    assert (other / "texts/sp_000003.txt").read_text() != (root / "texts/sp_000003.txt").read_text()
+    assert not (other / "new_joint_vecs/dm_walk.npy").exists()
+    small = tmp_path / "small"
+    sc.build_starter_corpus(small, seed=0, size=20, transitions=1, progress=False, deepmimic=False)
+    for index in (0, 5, 19):
+        name = f"new_joint_vecs/sp_{index:06d}.npy"
+        assert (small / name).read_bytes() == (root / name).read_bytes()
+        assert (small / f"texts/sp_{index:06d}.txt").read_text() == (root / f"texts/sp_{index:06d}.txt").read_text()
+
+
+def test_refuses_bad_arguments_and_a_non_empty_folder(tmp_path):
+    for kwargs, message in (({"size": 0}, "--size"), ({"size": -3}, "--size"), ({"seed": -1}, "--seed"),
+                            ({"size": 2.5}, "--size"), ({"transitions": -1}, "--transitions")):
+        with pytest.raises(T2LMError, match=message):
+            sc.build_starter_corpus(tmp_path / "out", progress=False, **kwargs)
+        assert not (tmp_path / "out").exists()
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep.txt").write_text("mine")
+    with pytest.raises(T2LMError, match="--overwrite"):
+        sc.build_starter_corpus(tmp_path / "full", size=3, progress=False)
+    assert (tmp_path / "full" / "keep.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
+
+
+def test_without_pybullet_the_deepmimic_clips_are_skipped_with_a_note(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sc, "pybullet_available", lambda: False)
+    summary = sc.build_starter_corpus(tmp_path / "out", size=4, transitions=0, progress=False)
+    assert "pybullet is not installed" in capsys.readouterr().out
+    assert "pybullet" in summary.table() and "deepmimic" not in {row[0] for row in summary.rows}
+    assert not (tmp_path / "out" / "deepmimic.txt").exists() and not (tmp_path / "out" / "transitions.txt").exists()
+    assert len(hml.read_split(tmp_path / "out", "all")) == 4
+
+
+def test_chained_sequences_sit_and_rise_only_at_their_ends():
+    for index in range(40):
+        sequence = sc.generate_transition(5, index)
+        kinds = [s["params"].get("kind") if s["family"] == "sit" else None for s in sequence.segments]
+        assert "stand_up" not in kinds[1:] and "sit_down" not in kinds[:-1], kinds
