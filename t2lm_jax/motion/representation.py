@@ -150,21 +150,28 @@ def joints_to_features(joints, skeleton: Skeleton = T2M_SKELETON, contact_thresh
                        fix_heading_wrap: bool = False, length_bucket: int | None = 64):
     """HumanML3D features [..., T-1, D] of joint positions [..., T, J, 3] (metres, Y up).
 
+    numpy input gives a numpy result, jax input a jax result (also under jit and vmap).
     See `_joints_to_features` for the steps. To avoid one compilation per clip length, the clip is
     padded to a multiple of `length_bucket` frames by repeating its last frame and the result cut
     back. That is exact: the only non-local steps are the floor (a minimum, unchanged by repeats)
     and the facing smoothing, whose 'nearest' boundary already repeats the last frame.
     `length_bucket=None` compiles for the exact length.
     """
-    joints = rot._float(joints)
+    host = not isinstance(joints, jax.Array)  # numpy in, numpy out: pad and cut on the host
+    xp = np if host else jnp
+    joints = xp.asarray(joints)
+    if not xp.issubdtype(joints.dtype, xp.floating):
+        joints = joints.astype(xp.float32)
     _check_joints(joints, skeleton)
     num_frames = joints.shape[-3]
     if length_bucket:
         padded = -(-num_frames // length_bucket) * length_bucket
         if padded > num_frames:
-            repeat = jnp.broadcast_to(joints[..., -1:, :, :], joints.shape[:-3] + (padded - num_frames,) + joints.shape[-2:])
-            joints = jnp.concatenate([joints, repeat], axis=-3)
+            repeat = xp.broadcast_to(joints[..., -1:, :, :], joints.shape[:-3] + (padded - num_frames,) + joints.shape[-2:])
+            joints = xp.concatenate([joints, repeat], axis=-3)
     features = _joints_to_features(joints, skeleton, contact_threshold, fix_heading_wrap)
+    if host:
+        features = np.asarray(features)
     return features[..., : num_frames - 1, :]
 
 
@@ -260,19 +267,26 @@ def recover_root(features):
 def features_to_joints(features, joints_num: int = 22, length_bucket: int | None = 64):
     """Joint positions [..., T, J, 3] from HumanML3D features [..., T, D] (`recover_from_ric`).
 
-    Differentiable, vmap friendly. Recovery only looks back in time, so the features are padded
+    Differentiable, vmap friendly; numpy input gives a numpy result. Recovery only looks back in time, so the features are padded
     with zeros to a multiple of `length_bucket` frames (one compilation per bucket) and the result
     cut back, exactly; `length_bucket=None` compiles for the exact length.
     """
-    features = rot._float(features)
+    host = not isinstance(features, jax.Array)  # numpy in, numpy out: pad and cut on the host
+    xp = np if host else jnp
+    features = xp.asarray(features)
+    if not xp.issubdtype(features.dtype, xp.floating):
+        features = features.astype(xp.float32)
     num_frames = features.shape[-2] if features.ndim >= 2 else 0
     if length_bucket and features.ndim >= 2:
         padded = -(-num_frames // length_bucket) * length_bucket
         if padded > num_frames:
             pad = [(0, 0)] * features.ndim
             pad[-2] = (0, padded - num_frames)
-            features = jnp.pad(features, pad)
-    return _features_to_joints(features, joints_num)[..., :num_frames, :, :]
+            features = xp.pad(features, pad)
+    joints = _features_to_joints(features, joints_num)
+    if host:
+        joints = np.asarray(joints)
+    return joints[..., :num_frames, :, :]
 
 
 @functools.partial(jax.jit, static_argnames=("joints_num",))
