@@ -66,22 +66,8 @@ def pooled(measures: Sequence[dict]) -> dict:
     return out
 
 
-def folder_ids(root: Path, split: str) -> list[str]:
-    """IDs of `split` in `root`; split "all" without all.txt means every new_joints/*.npy."""
-    if not root.is_dir():
-        raise T2LMError(f"{root}: no such dataset folder (--data)")
-    if hml.split_path(root, split).is_file():
-        return hml.read_split(root, split)
-    if split == "all":
-        ids = sorted(p.stem for p in (root / hml.JOINTS_DIR).glob("*.npy"))
-        if not ids:
-            raise T2LMError(f"{root / hml.JOINTS_DIR}: no joint files (.npy) to measure")
-        return ids
-    raise T2LMError(f"{hml.split_path(root, split)}: split file not found (--split)")
-
-
 def folder_measures(root: Path, split: str, threshold: float) -> dict[str, dict]:
-    ids = folder_ids(root, split)
+    ids = hml.split_or_all_ids(root, split)
     return {motion_id: clip_measures(hml.read_joints(root, motion_id), threshold) for motion_id in ids}
 
 

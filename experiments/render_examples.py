@@ -36,19 +36,6 @@ def family_of(motion_id: str, captions: Sequence[hml.Caption]) -> str:
     return (stem or motion_id).lower()
 
 
-def split_ids(root: Path, split: str) -> list[str]:
-    if not root.is_dir():
-        raise T2LMError(f"{root}: no such dataset folder (--data)")
-    if hml.split_path(root, split).is_file():
-        return hml.read_split(root, split)
-    if split == "all":
-        ids = sorted(p.stem for p in (root / hml.JOINTS_DIR).glob("*.npy"))
-        if not ids:
-            raise T2LMError(f"{root / hml.JOINTS_DIR}: no joint files (.npy) to render")
-        return ids
-    raise T2LMError(f"{hml.split_path(root, split)}: split file not found (--split)")
-
-
 def _captions(root: Path, motion_id: str) -> list[hml.Caption]:
     path = hml.text_path(root, motion_id)
     return hml.read_texts(path) if path.is_file() else []
@@ -57,7 +44,7 @@ def _captions(root: Path, motion_id: str) -> list[hml.Caption]:
 def default_ids(root: Path, split: str, count: int = 3) -> list[str]:
     """The first motion of each of the first `count` families in split order."""
     chosen, families = [], set()
-    for motion_id in split_ids(root, split):
+    for motion_id in hml.split_or_all_ids(root, split):
         family = family_of(motion_id, _captions(root, motion_id))
         if family not in families:
             families.add(family)

@@ -243,6 +243,21 @@ def _check_id(motion_id: str, where: str) -> None:
         )
 
 
+def split_or_all_ids(root: PathLike, split: str) -> list[str]:
+    """IDs of `split`; split "all" without an all.txt means every motion in new_joints/."""
+    root = Path(root)
+    if not root.is_dir():
+        raise T2LMError(f"{root}: no such dataset folder")
+    if split_path(root, split).is_file():
+        return read_split(root, split)
+    if split == "all":
+        ids = sorted(p.stem for p in (root / JOINTS_DIR).glob("*.npy"))
+        if not ids:
+            raise T2LMError(f"{root / JOINTS_DIR}: no joint files (.npy)")
+        return ids
+    raise T2LMError(f"{split_path(root, split)}: split file not found")
+
+
 def read_split(root: PathLike, split: str) -> list[str]:
     """The IDs listed in ROOT/SPLIT.txt, in file order (blank lines skipped)."""
     path = split_path(root, split)
@@ -472,8 +487,11 @@ def write_folder(
     joints_num: int = 22,
     mean_std: Optional[tuple[np.ndarray, np.ndarray]] = None,
     overwrite: bool = False,
+    extra_files: Optional[Mapping[str, str]] = None,
 ) -> Path:
     """Writes a complete HumanML3D folder in one call: motions, joints, texts, splits, Mean/Std.
+
+    `extra_files` maps a file name to its text (e.g. a metadata JSON), written into the folder too.
 
     `motions` maps ID -> (features, joints or None, captions); a caption is a `Caption` or a text line.
     `splits` maps split name -> IDs (each must be in `motions`). Mean/Std are `mean_std` if given,
@@ -541,6 +559,8 @@ def write_folder(
             split_path(tmp_root, split).write_text("".join(f"{i}\n" for i in ids), encoding="utf-8")
         np.save(tmp_root / MEAN_FILE, mean.astype(np.float32), allow_pickle=False)
         np.save(tmp_root / STD_FILE, std.astype(np.float32), allow_pickle=False)
+        for name, text in (extra_files or {}).items():
+            (tmp_root / name).write_text(text, encoding="utf-8")
         if root.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".old", dir=root.parent))
             old.rmdir()
@@ -815,6 +835,7 @@ __all__ = [
     "read_mean_std",
     "read_motion",
     "read_split",
+    "split_or_all_ids",
     "read_texts",
     "split_path",
     "split_token",

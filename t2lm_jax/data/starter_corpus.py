@@ -26,9 +26,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
-import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Mapping, Optional, Sequence
@@ -325,17 +322,6 @@ def _check_args(out, seed, size, transitions, overwrite) -> Path:
     return out
 
 
-def _replace_folder(staging: Path, out: Path) -> None:
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-        old.rmdir()
-        os.replace(out, old)
-        os.replace(staging, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(staging, out)
-
-
 def _json_default(value):
     if isinstance(value, np.generic):
         return value.item()
@@ -419,18 +405,14 @@ def build_starter_corpus(out, seed: int = 0, size: int = DEFAULT_SIZE, overwrite
     single = [m for name in ("train", "val", "test", "deepmimic") for m in splits.get(name, [])]
     mean_std = hml.compute_mean_std(motions[m][0] for m in single)
 
+    extra_files = {
+        TRANSITIONS_FILE: json.dumps({"fps": hml.FPS, "blend_frames": BLEND_FRAMES, "sequences": references},
+                                     indent=1, default=_json_default),
+        METADATA_FILE: json.dumps({"seed": seed, "size": size, "motions": metadata}, indent=1,
+                                  default=_json_default),
+    }
     out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".staging", dir=out.parent))
-    try:
-        root = hml.write_folder(staging / "corpus", motions, splits, mean_std=mean_std)
-        (root / TRANSITIONS_FILE).write_text(json.dumps(
-            {"fps": hml.FPS, "blend_frames": BLEND_FRAMES, "sequences": references},
-            indent=1, default=_json_default), encoding="utf-8")
-        (root / METADATA_FILE).write_text(json.dumps(
-            {"seed": seed, "size": size, "motions": metadata}, indent=1, default=_json_default), encoding="utf-8")
-        _replace_folder(root, out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+    hml.write_folder(out, motions, splits, mean_std=mean_std, overwrite=overwrite, extra_files=extra_files)
     stage_seconds["write"] = time.perf_counter() - tick
 
     table_rows = tuple((name, *values) for name, values in rows.items() if values[0])
