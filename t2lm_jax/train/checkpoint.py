@@ -1,0 +1,132 @@
+"""Orbax checkpoints of a TrainState under ``WORKDIR/checkpoints``, plus the run's config beside them.
+
+Orbax writes each step into a temporary directory and renames it when finalised, and prunes old steps only
+after a newer one is finalised, so an interrupted save never costs the previous good checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+import orbax.checkpoint as ocp
+
+from t2lm_jax.errors import T2LMError
+
+from t2lm_jax.train.state import abstract_state as _abstract_state
+
+logger = logging.getLogger("t2lm_jax.train")
+
+CHECKPOINT_SUBDIR = "checkpoints"
+CONFIG_FILE = "config.json"
+
+
+def config_to_json(config: Any) -> str:
+    """JSON text of an ml_collections ConfigDict, a dataclass, a mapping or anything with ``to_dict``."""
+    if hasattr(config, "to_json_best_effort"):
+        return config.to_json_best_effort(indent=2, sort_keys=True)
+    if hasattr(config, "to_dict"):
+        config = config.to_dict()
+    elif hasattr(config, "__dataclass_fields__"):
+        import dataclasses
+
+        config = dataclasses.asdict(config)
+    elif hasattr(config, "__dict__") and not isinstance(config, dict):
+        config = vars(config)
+    return json.dumps(config, indent=2, sort_keys=True, default=str)
+
+
+class Checkpointer:
+    """Saves every ``every`` steps (0: only forced saves), keeps the newest ``keep``; restores the latest.
+
+    Use as a context manager (or call ``close``): pending asynchronous saves are waited for on exit.
+    """
+
+    def __init__(
+        self,
+        workdir: str | os.PathLike,
+        every: int = 1000,
+        keep: int = 3,
+        config: Any = None,
+        async_save: bool = True,
+    ):
+        if every < 0:
+            raise T2LMError(f"checkpoint_every={every} must be ≥ 0 (0: only forced saves)")
+        self.workdir = Path(workdir).absolute()
+        self.directory = self.workdir / CHECKPOINT_SUBDIR
+        self.config = config
+        self.every = int(every)
+        options = ocp.CheckpointManagerOptions(
+            save_interval_steps=max(int(every), 1),
+            max_to_keep=keep,
+            create=True,
+            enable_async_checkpointing=async_save,
+        )
+        self.manager = ocp.CheckpointManager(self.directory, options=options)
+
+    @property
+    def config_path(self) -> Path:
+        return self.workdir / CONFIG_FILE
+
+    def _write_config(self) -> None:
+        if self.config is None or self.config_path.exists():
+            return
+        tmp = self.config_path.with_suffix(".json.tmp")
+        tmp.write_text(config_to_json(self.config) + "\n")
+        os.replace(tmp, self.config_path)
+
+    def latest_step(self) -> int | None:
+        """Newest finalised step, or None."""
+        return self.manager.latest_step()
+
+    def all_steps(self) -> list[int]:
+        return list(self.manager.all_steps())
+
+    def save(self, step: int, state: Any, force: bool = False) -> bool:
+        """Saves ``state`` as ``step`` when the interval says so (always with ``force``); True if it saved.
+
+        A step that already exists on disk is left alone. Asynchronous: arrays are copied to host before return.
+        """
+        step = int(step)
+        if step in self.manager.all_steps():
+            return False
+        if not (force or (self.every and step % self.every == 0)):
+            return False
+        self._write_config()
+        # force=True: the interval is decided here, so Orbax never skips a due save (e.g. while the previous
+        # asynchronous save is still being written; it waits for it instead).
+        saved = self.manager.save(step, args=ocp.args.StandardSave(state), force=True)
+        if saved:
+            logger.info("saving checkpoint step %d to %s", step, self.directory)
+        return bool(saved)
+
+    def restore(self, step: int, abstract_state: Any) -> Any:
+        """State of ``step``; ``abstract_state`` (arrays or ShapeDtypeStructs with shardings) fixes the tree."""
+        target = _abstract_state(abstract_state)
+        return self.manager.restore(int(step), args=ocp.args.StandardRestore(target))
+
+    def restore_latest(self, abstract_state: Any) -> Any | None:
+        """State of the newest checkpoint, or None in a fresh workdir."""
+        step = self.latest_step()
+        if step is None:
+            return None
+        state = self.restore(step, abstract_state)
+        logger.info("restored step %d from %s", step, self.directory / str(step))
+        return state
+
+    def wait_until_finished(self) -> None:
+        self.manager.wait_until_finished()
+
+    def close(self) -> None:
+        """Waits for pending saves, then releases the manager."""
+        self.manager.wait_until_finished()
+        self.manager.close()
+
+    def __enter__(self) -> "Checkpointer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
