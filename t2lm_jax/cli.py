@@ -6,6 +6,9 @@ Commands:
             and multi-action transition references, `--size=N --seed=S --transitions=N`;
             `--source=deepmimic`: only the DeepMimic clips shipped with pybullet, `--clips --mirror`)
   info      print the summary of an existing HumanML3D-layout folder (`--data=DIR --split=train`)
+  train     train a stage from an ml_collections config (`--config=experiments/configs/vqvae.py:tiny
+            --workdir=DIR`, any field overridable: `--config.model.width=128`); resumes from the
+            latest checkpoint in the workdir
 
 Errors the user can cause (bad flags, files or values) print one line on stderr and exit with code 2.
 """
@@ -17,6 +20,7 @@ from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 from absl import flags
+from ml_collections import config_flags
 
 from t2lm_jax.errors import T2LMError
 
@@ -34,6 +38,9 @@ flags.DEFINE_bool("mirror", True, "Also write left-right mirrored copies (prepar
 flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
 flags.DEFINE_string("data", None, "A HumanML3D-layout folder (info).", flag_values=FLAGS)
 flags.DEFINE_string("split", "train", "Split name (info).", flag_values=FLAGS)
+config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG (train).", flag_values=FLAGS,
+                                lock_config=True)
+flags.DEFINE_string("workdir", None, "Checkpoints, config and logs of a training run (train).", flag_values=FLAGS)
 flags.DEFINE_integer("min_motion_len", None, "Shortest motion the reader keeps (info); default 40 for 22 joints.",
                      flag_values=FLAGS)
 
@@ -79,7 +86,30 @@ def cmd_info() -> None:
         print(f"{key:>16}: {value:.4f}" if isinstance(value, float) else f"{key:>16}: {value}")
 
 
-COMMANDS: dict[str, Callable[[], None]] = {"prepare": cmd_prepare, "info": cmd_info}
+def _one_line(error: BaseException) -> str:
+    """First and last non-empty lines of an error message (config errors carry tracebacks)."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()] or [type(error).__name__]
+    return lines[0] if len(lines) == 1 else f"{lines[0]} {lines[-1]}"
+
+
+def cmd_train() -> None:
+    if not FLAGS["config"].present:
+        raise T2LMError("--config is required (e.g. --config=experiments/configs/vqvae.py:tiny)")
+    try:
+        config = FLAGS.config
+        stage = config.get("stage")
+    except OSError as error:  # ml_collections reports a config file it could not load lazily
+        last_line = [line for line in str(error).splitlines() if line.strip()][-1].strip()
+        raise T2LMError(f"--config: {last_line}") from None
+    workdir = _require("workdir")
+    if stage == "vqvae":
+        from t2lm_jax.train.vqvae import train_and_evaluate
+    else:
+        raise T2LMError(f"--config: unknown stage {stage!r} (known: vqvae)")
+    train_and_evaluate(config, workdir)
+
+
+COMMANDS: dict[str, Callable[[], None]] = {"prepare": cmd_prepare, "info": cmd_info, "train": cmd_train}
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -88,8 +118,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     FLAGS.unparse_flags()  # each call starts from the defaults
     try:
         rest = FLAGS(argv)
-    except flags.Error as error:
-        print(f"t2lm: error: {error}", file=sys.stderr)
+    except (KeyError, AttributeError) as error:  # ml_collections: an override names no config field
+        overrides = [arg.split("=", 1)[0] for arg in argv if arg.startswith("--config.")]
+        print(f"t2lm: error: {' '.join(overrides) or 'a --config override'}: no such config field ({error})",
+              file=sys.stderr)
+        return 2
+    except Exception as error:  # flag parsing is user input (absl and ml_collections config errors)
+        print(f"t2lm: error: {_one_line(error)}", file=sys.stderr)
         return 2
     commands = ", ".join(COMMANDS)
     if len(rest) != 2 or rest[1] not in COMMANDS:

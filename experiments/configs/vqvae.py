@@ -1,0 +1,77 @@
+"""VQ-VAE configs: `paper` (T2LM: K=2 books of C=256, d=512, l=4) and `tiny` (a CPU smoke run).
+
+    t2lm train --config=experiments/configs/vqvae.py:tiny --workdir=W [--config.model.width=128 ...]
+"""
+
+import ml_collections
+
+
+def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
+    if arg not in ("paper", "tiny"):
+        raise ValueError(f"config argument must be 'paper' or 'tiny', got {arg!r}")
+    config = ml_collections.ConfigDict()
+    config.stage = "vqvae"
+    config.seed = 0
+
+    config.data = ml_collections.ConfigDict()
+    config.data.root = "data/starter"
+    config.data.train_split = "train"
+    config.data.val_split = "val"
+    config.data.window = 64  # frames per training crop (T2M-GPT: 64)
+    config.data.batch_size = 128
+    config.data.speed_min = 0.8  # linear-interpolation time resampling factor range
+    config.data.speed_max = 1.25
+    config.data.mirror_prob = 0.5
+    config.data.val_items = 256
+
+    config.model = ml_collections.ConfigDict()
+    config.model.input_dim = 263
+    config.model.width = 512
+    config.model.code_dim = 512
+    config.model.depth = 3
+    config.model.dilation_growth = 3
+    config.model.down_levels = 2
+
+    config.quantizer = ml_collections.ConfigDict()
+    config.quantizer.num_books = 2
+    config.quantizer.codebook_size = 256
+    config.quantizer.beta = 0.02
+    config.quantizer.ema = False  # True: T2M-GPT's EMA codebook updates with dead-code reset
+    config.quantizer.ema_decay = 0.99
+
+    config.loss = ml_collections.ConfigDict()
+    config.loss.kind = "l1"  # or "smooth_l1"
+    config.loss.features = 1.0
+    config.loss.joints = 1.0
+    config.loss.velocity = 0.5
+
+    config.optim = ml_collections.ConfigDict()
+    config.optim.lr = 2e-4
+    config.optim.warmup_steps = 1000
+    config.optim.decay_steps = (200_000, 250_000)  # x0.5 at each
+    config.optim.decay_factor = 0.5
+    config.optim.weight_decay = 0.0
+    config.optim.grad_clip = 1.0
+
+    config.train = ml_collections.ConfigDict()
+    config.train.total_steps = 300_000
+    config.train.log_every = 100
+    config.train.eval_every = 5_000
+    config.train.checkpoint_every = 5_000
+    config.train.keep = 3
+
+    if arg == "tiny":
+        config.data.batch_size = 32
+        config.data.val_items = 64
+        config.model.width = 64
+        config.model.code_dim = 64
+        config.model.depth = 2
+        config.quantizer.codebook_size = 64
+        config.optim.lr = 1e-3
+        config.optim.warmup_steps = 50
+        config.optim.decay_steps = (800,)
+        config.train.total_steps = 1000
+        config.train.log_every = 50
+        config.train.eval_every = 250
+        config.train.checkpoint_every = 250
+    return config
