@@ -24,26 +24,32 @@ from ml_collections import config_flags
 
 from t2lm_jax.errors import T2LMError
 
-FLAGS = flags.FlagValues()
-flags.DEFINE_string("out", None, "Output folder (prepare).", flag_values=FLAGS)
-flags.DEFINE_enum("source", "starter", ["starter", "deepmimic"],
-                  "What prepare builds: the starter corpus, or the DeepMimic clips only.", flag_values=FLAGS)
-flags.DEFINE_integer("seed", 0, "Random seed of the starter corpus (prepare).", flag_values=FLAGS)
-flags.DEFINE_integer("size", None, "Procedural motions in the starter corpus (prepare); default 3000.",
-                     flag_values=FLAGS)
-flags.DEFINE_integer("transitions", None, "Multi-action reference sequences in the starter corpus (prepare); "
-                     "default 32.", flag_values=FLAGS)
-flags.DEFINE_list("clips", [], "Only these clips (prepare --source=deepmimic); default all.", flag_values=FLAGS)
-flags.DEFINE_bool("mirror", True, "Also write left-right mirrored copies (prepare).", flag_values=FLAGS)
-flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
-flags.DEFINE_string("data", None, "A HumanML3D-layout folder (info).", flag_values=FLAGS)
-flags.DEFINE_string("split", "train", "Split name (info).", flag_values=FLAGS)
-config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG (train).", flag_values=FLAGS,
-                                lock_config=True)
-flags.DEFINE_string("workdir", None, "Checkpoints, config and logs of a training run (train).", flag_values=FLAGS)
-flags.DEFINE_integer("min_motion_len", None, "Shortest motion the reader keeps (info); default 40 for 22 joints.",
-                     flag_values=FLAGS)
 
+def define_flags() -> flags.FlagValues:
+    """A fresh set of the CLI's flags (config overrides are defined on it while it parses)."""
+    FLAGS = flags.FlagValues()
+    flags.DEFINE_string("out", None, "Output folder (prepare).", flag_values=FLAGS)
+    flags.DEFINE_enum("source", "starter", ["starter", "deepmimic"],
+                      "What prepare builds: the starter corpus, or the DeepMimic clips only.", flag_values=FLAGS)
+    flags.DEFINE_integer("seed", 0, "Random seed of the starter corpus (prepare).", flag_values=FLAGS)
+    flags.DEFINE_integer("size", None, "Procedural motions in the starter corpus (prepare); default 3000.",
+                         flag_values=FLAGS)
+    flags.DEFINE_integer("transitions", None, "Multi-action reference sequences in the starter corpus (prepare); "
+                         "default 32.", flag_values=FLAGS)
+    flags.DEFINE_list("clips", [], "Only these clips (prepare --source=deepmimic); default all.", flag_values=FLAGS)
+    flags.DEFINE_bool("mirror", True, "Also write left-right mirrored copies (prepare).", flag_values=FLAGS)
+    flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
+    flags.DEFINE_string("data", None, "A HumanML3D-layout folder (info).", flag_values=FLAGS)
+    flags.DEFINE_string("split", "train", "Split name (info).", flag_values=FLAGS)
+    config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG (train).", flag_values=FLAGS,
+                                    lock_config=True)
+    flags.DEFINE_string("workdir", None, "Checkpoints, config and logs of a training run (train).", flag_values=FLAGS)
+    flags.DEFINE_integer("min_motion_len", None, "Shortest motion the reader keeps (info); default 40 for 22 joints.",
+                         flag_values=FLAGS)
+    return FLAGS
+
+
+FLAGS = define_flags()
 
 def _require(name: str) -> str:
     value = FLAGS[name].value
@@ -115,7 +121,9 @@ COMMANDS: dict[str, Callable[[], None]] = {"prepare": cmd_prepare, "info": cmd_i
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Parses flags, runs one command; returns the exit code (2 for user errors)."""
     argv = list(sys.argv if argv is None else argv)
-    FLAGS.unparse_flags()  # each call starts from the defaults
+    global FLAGS
+    FLAGS = define_flags()  # each call starts from the defaults
+    saved_argv, sys.argv = sys.argv, argv  # ml_collections finds --config.* overrides in sys.argv
     try:
         rest = FLAGS(argv)
     except (KeyError, AttributeError) as error:  # ml_collections: an override names no config field
@@ -126,6 +134,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except Exception as error:  # flag parsing is user input (absl and ml_collections config errors)
         print(f"t2lm: error: {_one_line(error)}", file=sys.stderr)
         return 2
+    finally:
+        sys.argv = saved_argv
     commands = ", ".join(COMMANDS)
     if len(rest) != 2 or rest[1] not in COMMANDS:
         given = " ".join(rest[1:]) or "nothing"

@@ -50,7 +50,8 @@ def test_prepare_writes_a_readable_folder(tmp_path, capsys):
     "argv,message",
     [
         (["t2lm"], "expected one command"),
-        (["t2lm", "train"], "expected one command"),
+        (["t2lm", "bogus"], "expected one command"),
+        (["t2lm", "train"], "--config is required"),
         (["t2lm", "prepare"], "--out is required"),
         (["t2lm", "prepare", "--no-such-flag"], "no-such-flag"),
         (["t2lm", "prepare", "--source=deepmimic", "--out=OUT/moonwalk", "--clips=moonwalk"], "moonwalk"),

@@ -36,7 +36,9 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.quantizer.num_books = 2
     config.quantizer.codebook_size = 256
     config.quantizer.beta = 0.02
-    config.quantizer.ema = False  # True: T2M-GPT's EMA codebook updates with dead-code reset
+    # T2M-GPT's EMA codebook updates with dead-code reset. False: the codebook term ||sg[z] - z_q||^2
+    # learned by the optimizer (on the starter corpus at tiny scale its loss diverged within 150 steps).
+    config.quantizer.ema = True
     config.quantizer.ema_decay = 0.99
 
     config.loss = ml_collections.ConfigDict()
@@ -59,6 +61,7 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.train.eval_every = 5_000
     config.train.checkpoint_every = 5_000
     config.train.keep = 3
+    config.train.progress = True  # tqdm bar
 
     if arg == "tiny":
         config.data.batch_size = 32

@@ -3,6 +3,7 @@
 from t2lm_jax.models.vqvae import (
     Conv1D,
     Decoder,
+    VQVAE,
     Encoder,
     ResBlock,
     ResStack,
@@ -14,7 +15,10 @@ from t2lm_jax.models.vqvae import (
     upsample_nearest,
 )
 
+from t2lm_jax.models.quantizer import QuantizerConfig, QuantizerOutput, quantize
+
 __all__ = [
-    "Conv1D", "Decoder", "Encoder", "ResBlock", "ResStack", "VQVAEConfig", "decoder_code_dependency",
+    "QuantizerConfig", "QuantizerOutput", "quantize",
+    "VQVAE", "Conv1D", "Decoder", "Encoder", "ResBlock", "ResStack", "VQVAEConfig", "decoder_code_dependency",
     "decoder_receptive_field", "paper_config", "tiny_config", "upsample_nearest",
 ]

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models import quantizer as q
 
 # Kernel sizes of the architecture (fixed by the reference family); `decoder_code_dependency` reads these too.
 STEM_KERNEL = 3  # conv k3 pad 1: input/output projections and the conv after each upsampling
@@ -292,3 +293,59 @@ def decoder_receptive_field(config: VQVAEConfig) -> int:
         first, last = decoder_code_dependency(config, frame)
         radius = max(radius, -first, last)
     return radius
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The whole VQ-VAE: encoder, product quantizer, decoder
+
+
+@dataclasses.dataclass(frozen=True)
+class VQVAE:
+    """Encoder + product quantizer + decoder over explicit pytrees.
+
+    `params` = {"encoder", "decoder"} plus "codebooks" [K, C, d/K] when the codebooks are learned by the
+    codebook loss; with `quantizer.ema` they live in `extra["quantizer"]` (EMA state) instead.
+    Features are normalised [B, T, D]; codes are int32 [B, T/l, K].
+    """
+
+    model: VQVAEConfig
+    quantizer: q.QuantizerConfig
+
+    def __post_init__(self):
+        if self.quantizer.code_dim != self.model.code_dim:
+            raise T2LMError(
+                f"quantizer.code_dim={self.quantizer.code_dim} must equal model.code_dim={self.model.code_dim}"
+            )
+
+    def init(self, rng: jax.Array) -> tuple[dict, dict]:
+        """(params, extra) for a fresh model."""
+        enc_rng, dec_rng, book_rng = jax.random.split(rng, 3)
+        frames = 4 * self.model.frames_per_code
+        features = jnp.zeros((1, frames, self.model.input_dim), jnp.float32)
+        latents = jnp.zeros((1, 4, self.model.code_dim), jnp.float32)
+        params = {
+            "encoder": Encoder(self.model).init(enc_rng, features)["params"],
+            "decoder": Decoder(self.model).init(dec_rng, latents)["params"],
+        }
+        codebooks = q.init_codebooks(book_rng, self.quantizer)
+        if self.quantizer.ema:
+            return params, {"quantizer": q.init_ema_state(codebooks)}
+        params["codebooks"] = codebooks
+        return params, {}
+
+    def codebooks(self, params: dict, extra: dict) -> jax.Array:
+        return extra["quantizer"]["codebooks"] if self.quantizer.ema else params["codebooks"]
+
+    def encode_latents(self, params: dict, features: jax.Array) -> jax.Array:
+        return Encoder(self.model).apply({"params": params["encoder"]}, features)
+
+    def decode_latents(self, params: dict, latents: jax.Array) -> jax.Array:
+        return Decoder(self.model).apply({"params": params["decoder"]}, latents)
+
+    def encode(self, params: dict, extra: dict, features: jax.Array) -> jax.Array:
+        """Codes int32 [B, T/l, K] of normalised features [B, T, D] (T a multiple of l)."""
+        return q.latents_to_codes(self.encode_latents(params, features), self.codebooks(params, extra))
+
+    def decode(self, params: dict, extra: dict, codes: jax.Array) -> jax.Array:
+        """Normalised features [B, T, D] of codes int32 [B, T/l, K]."""
+        return self.decode_latents(params, q.codes_to_latents(codes, self.codebooks(params, extra)))

@@ -1,0 +1,178 @@
+"""The VQ-VAE stage: loss, validation and `train_and_evaluate(config, workdir)`.
+
+    t2lm train --config=experiments/configs/vqvae.py:tiny --workdir=W
+
+Train batches come from `data.batching.vqvae_batch` (a pure function of seed and step: random crops,
+time resampling, mirroring); the update is the shared `train.state.make_update_fn` on a data-parallel
+mesh; checkpoints, logs and resumption are `train.loop.run_training`'s. Validation reports the
+reconstruction loss, MPJPE (mm, recovered global joints) and per-book code usage / perplexity over
+deterministic windows of the validation split.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from t2lm_jax.data.batching import MotionWindows, eval_windows, vqvae_batch
+from t2lm_jax.data.humanml3d import HumanML3DDataset
+from t2lm_jax.errors import T2LMError
+from t2lm_jax.models import quantizer as q
+from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
+from t2lm_jax.models.vqvae_loss import reconstruction_loss
+from t2lm_jax.train.loop import LoopConfig, run_training
+from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
+from t2lm_jax.train.state import (
+    adamw_with_warmup_step_decay,
+    create_train_state,
+    make_update_fn,
+    warmup_step_decay_schedule,
+)
+
+logger = logging.getLogger("t2lm_jax.train")
+
+
+def build_vqvae(config) -> VQVAE:
+    """The model described by `config.model` and `config.quantizer`."""
+    model = VQVAEConfig.from_mapping(dict(config.model))
+    quantizer = q.QuantizerConfig(
+        num_books=config.quantizer.num_books,
+        codebook_size=config.quantizer.codebook_size,
+        code_dim=config.model.code_dim,
+        beta=config.quantizer.beta,
+        ema=config.quantizer.ema,
+        ema_decay=config.quantizer.ema_decay,
+    )
+    return VQVAE(model, quantizer)
+
+
+def _book_metrics(prefix: str, values) -> dict:
+    return {f"{prefix}_book{k}": values[k] for k in range(values.shape[0])}
+
+
+def make_loss_fn(vqvae: VQVAE, mean: np.ndarray, std: np.ndarray, config):
+    """loss_fn(params, extra, batch, rng) -> (loss, (extra, metrics)) for `make_update_fn`."""
+    weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity}
+    mean, std = jnp.asarray(mean), jnp.asarray(std)
+    joints_num = (vqvae.model.input_dim + 1) // 12
+
+    def loss_fn(params, extra, batch, rng):
+        motion = batch["motion"]
+        init_rng, reset_rng = jax.random.split(rng)
+        latents = vqvae.encode_latents(params, motion)
+        if vqvae.quantizer.ema:
+            quantizer_state = q.maybe_init_from_batch(extra["quantizer"], latents, vqvae.quantizer, init_rng)
+            codebooks = quantizer_state["codebooks"]
+        else:
+            codebooks = params["codebooks"]
+        quantized = q.quantize(latents, codebooks, vqvae.quantizer)
+        recon = vqvae.decode_latents(params, quantized.z_q)
+        recon_loss, metrics = reconstruction_loss(recon, motion, mean, std, joints_num=joints_num, weights=weights,
+                                                  kind=config.loss.kind)
+        loss = recon_loss + quantized.loss
+        metrics = dict(metrics, recon_loss=recon_loss, quantizer_loss=quantized.loss,
+                       commitment_loss=quantized.commitment_loss, codebook_loss=quantized.codebook_loss,
+                       **_book_metrics("usage", quantized.usage), **_book_metrics("perplexity", quantized.perplexity))
+        new_extra = extra
+        if vqvae.quantizer.ema:
+            new_state, ema_metrics = q.ema_update(quantizer_state, jax.lax.stop_gradient(latents), quantized.codes,
+                                                  vqvae.quantizer, reset_rng)
+            new_extra = {"quantizer": new_state}
+            metrics["code_resets"] = ema_metrics["resets_total"]
+        return loss, (new_extra, metrics)
+
+    return loss_fn
+
+
+def make_validation_fn(vqvae: VQVAE, val_batch: dict, mean, std, config, chunk: int):
+    """eval_fn(state) -> metrics over fixed validation windows (usage and perplexity over all of them)."""
+    weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity}
+    joints_num = (vqvae.model.input_dim + 1) // 12
+    mean, std = jnp.asarray(mean), jnp.asarray(std)
+
+    @jax.jit
+    def forward(params, extra, motion):
+        codes = vqvae.encode(params, extra, motion)
+        recon = vqvae.decode(params, extra, codes)
+        _, metrics = reconstruction_loss(recon, motion, mean, std, joints_num=joints_num, weights=weights,
+                                         kind=config.loss.kind)
+        return codes, metrics
+
+    motions = val_batch["motion"]
+
+    def eval_fn(state) -> dict:
+        totals: dict[str, float] = {}
+        histograms = np.zeros((vqvae.quantizer.num_books, vqvae.quantizer.codebook_size))
+        count = 0
+        for start in range(0, len(motions), chunk):
+            part = motions[start:start + chunk]
+            codes, metrics = jax.device_get(forward(state.params, state.extra, part))
+            for key, value in metrics.items():
+                totals[key] = totals.get(key, 0.0) + float(value) * len(part)
+            for book in range(histograms.shape[0]):
+                histograms[book] += np.bincount(codes[..., book].ravel(), minlength=histograms.shape[1])
+            count += len(part)
+        result = {key: value / count for key, value in totals.items()}
+        for book, counts in enumerate(histograms):
+            probabilities = counts / counts.sum()
+            nonzero = probabilities[probabilities > 0]
+            result[f"usage_book{book}"] = float((counts > 0).mean())
+            result[f"perplexity_book{book}"] = float(np.exp(-(nonzero * np.log(nonzero)).sum()))
+        return result
+
+    return eval_fn
+
+
+def train_and_evaluate(config, workdir: str | Path) -> Any:
+    """Trains the VQ-VAE of `config` in `workdir` (resuming from its latest checkpoint); returns the state."""
+    workdir = Path(workdir)
+    train_set = HumanML3DDataset(config.data.root, split=config.data.train_split, normalize=True)
+    val_set = HumanML3DDataset(config.data.root, split=config.data.val_split, normalize=True)
+    window = config.data.window
+    train_windows = MotionWindows.from_dataset(train_set, window=window)
+    val_windows = MotionWindows(list(val_set.motions.values()), train_set.mean, train_set.std,
+                                list(val_set.motions), window)
+    val_batch = eval_windows(val_windows, window=window, max_items=config.data.val_items)
+    vqvae = build_vqvae(config)
+    if vqvae.model.input_dim != train_set.feature_dim:
+        raise T2LMError(f"--config.model.input_dim={vqvae.model.input_dim} but {config.data.root} has "
+                        f"{train_set.feature_dim}-d features")
+
+    mesh = make_mesh()
+    if config.data.batch_size % mesh.size:
+        raise T2LMError(f"--config.data.batch_size={config.data.batch_size} is not divisible by {mesh.size} devices")
+    optim = config.optim
+    schedule = warmup_step_decay_schedule(optim.lr, optim.warmup_steps, tuple(optim.decay_steps), optim.decay_factor)
+    optimizer = adamw_with_warmup_step_decay(optim.lr, optim.warmup_steps, tuple(optim.decay_steps),
+                                             optim.decay_factor, weight_decay=optim.weight_decay,
+                                             grad_clip=optim.grad_clip)
+    state, state_sharding = create_train_state(vqvae.init, optimizer, jax.random.PRNGKey(config.seed), mesh)
+    update = make_update_fn(make_loss_fn(vqvae, train_set.mean, train_set.std, config), optimizer, mesh,
+                            state_sharding, batch_sharding(mesh), learning_rate_fn=schedule)
+    speed_range = None if config.data.speed_min == config.data.speed_max == 1.0 else (
+        config.data.speed_min, config.data.speed_max)
+    batch_fn = functools.partial(_train_batch, train_windows, config.seed, config.data.batch_size, window,
+                                 speed_range, config.data.mirror_prob)
+    eval_fn = make_validation_fn(vqvae, val_batch, train_set.mean, train_set.std, config,
+                                 chunk=config.data.batch_size)
+    logger.info("VQ-VAE: %d parameters; %d train motions, %d validation windows of %d frames; %d devices",
+                count_parameters(state.params), len(train_windows.ids), len(val_batch["motion"]), window, mesh.size)
+    loop = LoopConfig(workdir=str(workdir), **config.train.to_dict())
+    return run_training(loop, state, update, batch_fn, eval_fn, config=config,
+                        shard_fn=lambda batch: shard_batch(batch, mesh))
+
+
+def _train_batch(windows, seed, batch_size, window, speed_range, mirror_prob, step: int) -> dict:
+    batch = vqvae_batch(windows, seed, step, batch_size, window=window, speed_range=speed_range,
+                        mirror_prob=mirror_prob)
+    return {"motion": batch["motion"]}
+
+
+def count_parameters(params) -> int:
+    return int(sum(np.prod(leaf.shape) for leaf in jax.tree_util.tree_leaves(params)))

@@ -1,0 +1,75 @@
+"""The VQ-VAE stage end to end on a small starter corpus: the loss falls, codes and decode work, a run resumes."""
+
+import importlib.util
+import json
+
+import jax
+import numpy as np
+import pytest
+
+from t2lm_jax import cli
+from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.train.vqvae import build_vqvae, train_and_evaluate
+
+CONFIG = "experiments/configs/vqvae.py:tiny"
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    root = tmp_path_factory.mktemp("corpus") / "starter"
+    build_starter_corpus(root, seed=3, size=48, transitions=0, deepmimic=False, progress=False)
+    return root
+
+
+def tiny_config(root, **train):
+    spec = importlib.util.spec_from_file_location("vqvae_config", "experiments/configs/vqvae.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    config = module.get_config("tiny")
+    config.data.root = str(root)
+    config.data.batch_size = 16
+    config.data.val_items = 32
+    config.model.width = 32
+    config.model.code_dim = 32
+    config.quantizer.codebook_size = 32
+    config.optim.warmup_steps = 5
+    config.optim.decay_steps = (1000,)
+    config.train.update(dict(log_every=5, eval_every=0, checkpoint_every=1000, progress=False) | train)
+    return config
+
+
+def read_log(workdir):
+    return [json.loads(line) for line in (workdir / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_tiny_run_lowers_the_loss_and_codes_round_trip(corpus, tmp_path):
+    config = tiny_config(corpus, total_steps=80, eval_every=80)
+    state = train_and_evaluate(config, tmp_path)
+    log = read_log(tmp_path)
+    train = [entry for entry in log if entry.get("split") == "train" and "features" in entry]
+    first, last = train[0]["features"], np.mean([e["features"] for e in train[-3:]])
+    assert last < 0.85 * first, (first, last)
+    evals = [entry for entry in log if entry.get("split") == "eval"]
+    assert evals and 0 < evals[-1]["mpjpe_mm"] < 2000 and 0 < evals[-1]["usage_book0"] <= 1
+    # Public encode / decode on the trained state: int32 codes [B, T/4, K], features back.
+    vqvae = build_vqvae(config)
+    motion = np.random.default_rng(0).normal(size=(2, 64, 263)).astype(np.float32)
+    codes = vqvae.encode(state.params, state.extra, motion)
+    assert codes.shape == (2, 16, 2) and codes.dtype == jax.numpy.int32
+    assert int(codes.max()) < 32
+    assert vqvae.decode(state.params, state.extra, codes).shape == (2, 64, 263)
+
+
+def test_cli_train_resumes_from_the_last_checkpoint(corpus, tmp_path, capsys):
+    base = ["t2lm", "train", f"--config={CONFIG}", f"--workdir={tmp_path}", f"--config.data.root={corpus}",
+            "--config.data.batch_size=8", "--config.data.val_items=16", "--config.model.width=32",
+            "--config.model.code_dim=32", "--config.quantizer.codebook_size=32", "--config.train.log_every=5",
+            "--config.train.eval_every=0", "--config.train.checkpoint_every=10", "--config.train.progress=False"]
+    assert cli.main(base + ["--config.train.total_steps=20"]) == 0
+    assert cli.main(base + ["--config.train.total_steps=30"]) == 0
+    messages = [entry.get("message", "") for entry in read_log(tmp_path)]
+    assert any("restored step 20" in m for m in messages), messages
+    assert any("starting at step 20 of 30" in m for m in messages), messages
+    steps = [entry["step"] for entry in read_log(tmp_path) if entry.get("split") == "train" and "loss" in entry]
+    assert steps == [5, 10, 15, 20, 25, 30]
+    assert (tmp_path / "config.json").is_file()
