@@ -73,3 +73,50 @@ def test_cli_train_resumes_from_the_last_checkpoint(corpus, tmp_path, capsys):
     steps = [entry["step"] for entry in read_log(tmp_path) if entry.get("split") == "train" and "loss" in entry]
     assert steps == [5, 10, 15, 20, 25, 30]
     assert (tmp_path / "config.json").is_file()
+
+
+_EIGHT_DEVICE_SCRIPT = r"""
+import os
+os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=8"
+import jax, numpy as np
+import importlib.util
+from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
+from t2lm_jax.train.state import adamw_with_warmup_step_decay, create_train_state, make_update_fn
+from t2lm_jax.train.vqvae import build_vqvae, make_loss_fn
+assert jax.device_count() == 8
+spec = importlib.util.spec_from_file_location("vqvae_config", "experiments/configs/vqvae.py")
+module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module)
+config = module.get_config("tiny")
+config.model.width = 16; config.model.code_dim = 16; config.quantizer.codebook_size = 16
+vqvae = build_vqvae(config)
+rng = np.random.default_rng(0)
+batches = [{"motion": rng.normal(size=(8, 16, 263)).astype(np.float32)} for _ in range(2)]
+mean, std = np.zeros(263, np.float32), np.ones(263, np.float32)
+results = []
+for devices in (1, 8):
+    mesh = make_mesh(devices)
+    optimizer = adamw_with_warmup_step_decay(1e-3, 0, ())
+    state, sharding = create_train_state(vqvae.init, optimizer, jax.random.PRNGKey(0), mesh)
+    update = make_update_fn(make_loss_fn(vqvae, mean, std, config), optimizer, mesh, sharding, batch_sharding(mesh))
+    losses = []
+    for batch in batches:
+        state, metrics = update(state, shard_batch(batch, mesh))
+        losses.append(float(metrics["loss"]))
+    results.append((jax.device_get(state.params), jax.device_get(state.extra), losses))
+(p1, e1, l1), (p8, e8, l8) = results
+np.testing.assert_allclose(l1, l8, rtol=1e-5, atol=1e-5)
+for a, b in zip(jax.tree_util.tree_leaves((p1, e1)), jax.tree_util.tree_leaves((p8, e8))):
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)
+print("OK", l1, l8)
+"""
+
+
+def test_vqvae_step_on_8_fake_devices_equals_one_device():
+    """Two VQ-VAE updates (EMA codebooks included) on a data-parallel 8-device mesh vs 1 device, 1e-5."""
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-c", _EIGHT_DEVICE_SCRIPT], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.startswith("OK"), result.stdout
