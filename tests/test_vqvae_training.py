@@ -1,7 +1,7 @@
 """The VQ-VAE stage end to end on a small starter corpus: the loss falls, codes and decode work, a run resumes."""
 
-import importlib.util
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -9,9 +9,12 @@ import pytest
 
 from t2lm_jax import cli
 from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train.vqvae import build_vqvae, train_and_evaluate
 
-CONFIG = "experiments/configs/vqvae.py:tiny"
+REPO = Path(__file__).resolve().parents[1]
+CONFIG_FILE = REPO / "experiments" / "configs" / "vqvae.py"
+CONFIG = f"{CONFIG_FILE}:tiny"
 
 
 @pytest.fixture(scope="module")
@@ -22,10 +25,7 @@ def corpus(tmp_path_factory):
 
 
 def tiny_config(root, **train):
-    spec = importlib.util.spec_from_file_location("vqvae_config", "experiments/configs/vqvae.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    config = module.get_config("tiny")
+    config = load_config(CONFIG_FILE, "tiny")
     config.data.root = str(root)
     config.data.batch_size = 16
     config.data.val_items = 32
@@ -79,14 +79,12 @@ _EIGHT_DEVICE_SCRIPT = r"""
 import os
 os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=8"
 import jax, numpy as np
-import importlib.util
+from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import adamw_with_warmup_step_decay, create_train_state, make_update_fn
 from t2lm_jax.train.vqvae import build_vqvae, make_loss_fn
 assert jax.device_count() == 8
-spec = importlib.util.spec_from_file_location("vqvae_config", "experiments/configs/vqvae.py")
-module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module)
-config = module.get_config("tiny")
+config = load_config("experiments/configs/vqvae.py", "tiny")
 config.model.width = 16; config.model.code_dim = 16; config.quantizer.codebook_size = 16
 vqvae = build_vqvae(config)
 rng = np.random.default_rng(0)
@@ -117,6 +115,6 @@ def test_vqvae_step_on_8_fake_devices_equals_one_device():
     import sys
 
     result = subprocess.run([sys.executable, "-c", _EIGHT_DEVICE_SCRIPT], capture_output=True, text=True,
-                            timeout=300)
+                            timeout=300, cwd=REPO)
     assert result.returncode == 0, result.stderr[-3000:]
     assert result.stdout.startswith("OK"), result.stdout

@@ -9,24 +9,16 @@ mean of `--steps` timed steps of the jitted, donated update.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import time
 from pathlib import Path
 
 import jax
 import numpy as np
 
+from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import adamw_with_warmup_step_decay, create_train_state, make_update_fn
 from t2lm_jax.train.vqvae import build_vqvae, count_parameters, make_loss_fn
-
-
-def load_config(arg: str):
-    path = Path(__file__).resolve().parents[1] / "configs" / "vqvae.py"
-    spec = importlib.util.spec_from_file_location("vqvae_config", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.get_config(arg)
 
 
 def main() -> None:
@@ -36,7 +28,7 @@ def main() -> None:
     parser.add_argument("--window", type=int, default=64)
     parser.add_argument("--steps", type=int, default=3)
     args = parser.parse_args()
-    config = load_config(args.config)
+    config = load_config(Path(__file__).resolve().parents[1] / "configs" / "vqvae.py", args.config)
     vqvae = build_vqvae(config)
     mesh = make_mesh()
     optimizer = adamw_with_warmup_step_decay(config.optim.lr, 10, (), grad_clip=config.optim.grad_clip)
