@@ -1,4 +1,4 @@
-"""Frozen text backbones (MiniLM by default), their Flax BERT, and the on-disk embedding cache."""
+"""Frozen text backbones (MiniLM by default, CLIP's text tower from a local folder), and the embedding cache."""
 
 from t2lm_jax.text.bert import (
     BertConfig,
@@ -8,6 +8,17 @@ from t2lm_jax.text.bert import (
     l2_normalize,
     load_bert_params,
     mean_pool,
+)
+from t2lm_jax.text.clip import (
+    CLIP_TEXT_NAME,
+    CLIPTextConfig,
+    CLIPTextEncoder,
+    CLIPTextModel,
+    CLIPTextOutputs,
+    clip_text_apply,
+    eos_positions,
+    init_clip_text_params,
+    load_clip_text_params,
 )
 from t2lm_jax.text.cache import CachedTextBackbone, EmbeddingCache, TextBackbone, default_cache_dir, text_key
 from t2lm_jax.text.minilm import (
@@ -21,6 +32,15 @@ from t2lm_jax.text.minilm import (
 )
 
 __all__ = [
+    "CLIP_TEXT_NAME",
+    "CLIPTextConfig",
+    "CLIPTextEncoder",
+    "CLIPTextModel",
+    "CLIPTextOutputs",
+    "clip_text_apply",
+    "eos_positions",
+    "init_clip_text_params",
+    "load_clip_text_params",
     "BertConfig",
     "BertModel",
     "bert_apply",
