@@ -56,11 +56,16 @@ def _book_metrics(prefix: str, values) -> dict:
     return {f"{prefix}_book{k}": values[k] for k in range(values.shape[0])}
 
 
+def _reconstruction(vqvae: VQVAE, mean, std, config):
+    """reconstruction_loss(pred, target) with the config's weights and kind, for this model's features."""
+    weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity}
+    return functools.partial(reconstruction_loss, mean=jnp.asarray(mean), std=jnp.asarray(std),
+                             joints_num=(vqvae.model.input_dim + 1) // 12, weights=weights, kind=config.loss.kind)
+
+
 def make_loss_fn(vqvae: VQVAE, mean: np.ndarray, std: np.ndarray, config):
     """loss_fn(params, extra, batch, rng) -> (loss, (extra, metrics)) for `make_update_fn`."""
-    weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity}
-    mean, std = jnp.asarray(mean), jnp.asarray(std)
-    joints_num = (vqvae.model.input_dim + 1) // 12
+    recon_terms = _reconstruction(vqvae, mean, std, config)
 
     def loss_fn(params, extra, batch, rng):
         motion = batch["motion"]
@@ -73,8 +78,7 @@ def make_loss_fn(vqvae: VQVAE, mean: np.ndarray, std: np.ndarray, config):
             codebooks = params["codebooks"]
         quantized = q.quantize(latents, codebooks, vqvae.quantizer)
         recon = vqvae.decode_latents(params, quantized.z_q)
-        recon_loss, metrics = reconstruction_loss(recon, motion, mean, std, joints_num=joints_num, weights=weights,
-                                                  kind=config.loss.kind)
+        recon_loss, metrics = recon_terms(recon, motion)
         loss = recon_loss + quantized.loss
         metrics = dict(metrics, recon_loss=recon_loss, quantizer_loss=quantized.loss,
                        commitment_loss=quantized.commitment_loss, codebook_loss=quantized.codebook_loss,
@@ -92,16 +96,12 @@ def make_loss_fn(vqvae: VQVAE, mean: np.ndarray, std: np.ndarray, config):
 
 def make_validation_fn(vqvae: VQVAE, val_batch: dict, mean, std, config, chunk: int):
     """eval_fn(state) -> metrics over fixed validation windows (usage and perplexity over all of them)."""
-    weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity}
-    joints_num = (vqvae.model.input_dim + 1) // 12
-    mean, std = jnp.asarray(mean), jnp.asarray(std)
+    recon_terms = _reconstruction(vqvae, mean, std, config)
 
     @jax.jit
     def forward(params, extra, motion):
         codes = vqvae.encode(params, extra, motion)
-        recon = vqvae.decode(params, extra, codes)
-        _, metrics = reconstruction_loss(recon, motion, mean, std, joints_num=joints_num, weights=weights,
-                                         kind=config.loss.kind)
+        _, metrics = recon_terms(vqvae.decode(params, extra, codes), motion)
         return codes, metrics
 
     motions = val_batch["motion"]
