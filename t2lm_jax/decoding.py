@@ -1,0 +1,291 @@
+"""Long-term decoding of per-sentence code sequences into one motion (normalised HumanML3D features).
+
+- `concat_decode`: the T2LM way (DESIGN.md, "Long-term"; paper Eq. 6-7): concatenate the code sequences in
+  order and decode once. Segment i keeps its length l*Tz_i; boundaries tile the output.
+- `independent_decode`: decode each segment on its own, concatenate in motion space (a baseline).
+- `blend_decode`: independent decode plus a linear cross-fade of n overlapping frames at each junction.
+- `streaming_decode`: a generator over an unbounded code stream that decodes fixed-size windows with the
+  decoder's receptive-field overlap; its concatenated output equals the full (one-shot) decode.
+
+Codes are int [Tz, K] (no batch axis); features come back as numpy float32 [T, D], T = l*Tz.
+
+Blending caveat: the features are normalised HumanML3D features (root angular velocity, root xz velocity,
+root height, local joint positions, 6-D rotations, joint velocities, foot contacts). Mixing them linearly in
+feature space is the simple baseline: root velocities are mixed (positions are integrated from them later),
+rotations are mixed component-wise (not on the rotation manifold) and contacts become fractional.
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+from typing import Iterable, Iterator, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.vqvae import VQVAE, Conv1D, decoder_receptive_field
+
+Segments = list[tuple[int, int]]
+
+# Number of times the streaming window decoder was traced, keyed by (vqvae, codes shape); see
+# `streaming_trace_count`. Tracing happens once per compilation of the jitted window decode.
+_WINDOW_TRACES: collections.Counter = collections.Counter()
+
+
+# ----------------------------------------------------------------------------------------------------------
+# helpers
+
+
+def _check_codes(codes, vqvae: VQVAE, what: str) -> np.ndarray:
+    """codes as an int32 numpy [Tz, K] array with entries in [0, C); raises T2LMError otherwise."""
+    array = np.asarray(codes)
+    num_books, codebook_size = vqvae.quantizer.num_books, vqvae.quantizer.codebook_size
+    if array.ndim != 2 or array.shape[1] != num_books:
+        raise T2LMError(f"{what}: codes must have shape [Tz, {num_books}], got {array.shape}")
+    if array.size and not np.issubdtype(array.dtype, np.integer):
+        raise T2LMError(f"{what}: codes must be integers, got dtype {array.dtype}")
+    if array.size and (array.min() < 0 or array.max() >= codebook_size):
+        raise T2LMError(f"{what}: code values must lie in [0, {codebook_size}), got "
+                        f"[{array.min()}, {array.max()}]")
+    return array.astype(np.int32, copy=False)
+
+
+def _check_segments(vqvae: VQVAE, code_segments: Sequence) -> list[np.ndarray]:
+    segments = [_check_codes(codes, vqvae, f"segment {i}") for i, codes in enumerate(code_segments)]
+    if not segments:
+        raise T2LMError("long-term decode: need at least one code segment")
+    for i, codes in enumerate(segments):
+        if codes.shape[0] < 1:
+            raise T2LMError(f"segment {i}: needs at least one code step, got 0")
+    return segments
+
+
+@functools.lru_cache(maxsize=None)
+def _full_decoder(vqvae: VQVAE):
+    """jit(vqvae.decode); compiles once per input length."""
+    return jax.jit(vqvae.decode)
+
+
+def _decode(vqvae: VQVAE, params, extra, codes: np.ndarray) -> np.ndarray:
+    """Features [l*Tz, D] (numpy float32) of codes [Tz, K], decoded in one call."""
+    features = _full_decoder(vqvae)(params, extra, jnp.asarray(codes)[None])
+    return np.asarray(features[0], np.float32)
+
+
+def _tile(lengths: Sequence[int], overlap: int = 0) -> Segments:
+    """(start, end) of consecutive pieces of the given lengths, each starting `overlap` frames before the
+    previous one ends."""
+    segments, start = [], 0
+    for length in lengths:
+        segments.append((start, start + length))
+        start += length - overlap
+    return segments
+
+
+# ----------------------------------------------------------------------------------------------------------
+# whole-stream decodes
+
+
+def concat_decode(vqvae: VQVAE, params, extra, code_segments: Sequence) -> tuple[np.ndarray, Segments]:
+    """T2LM long-term decode: concatenate the segments' codes [Tz_i, K] in order and decode once.
+
+    Returns (features [sum_i l*Tz_i, D], segments): segment i covers frames [start_i, end_i) with
+    end_i - start_i = l*Tz_i; the segments tile the output without overlap. Junction frames mix both
+    neighbours' codes through the decoder's receptive field (that is the point of decoding once).
+    """
+    segments = _check_segments(vqvae, code_segments)
+    features = _decode(vqvae, params, extra, np.concatenate(segments, axis=0))
+    frames = vqvae.model.frames_per_code
+    return features, _tile([frames * len(codes) for codes in segments])
+
+
+def independent_decode(vqvae: VQVAE, params, extra, code_segments: Sequence) -> tuple[np.ndarray, Segments]:
+    """Decode each segment [Tz_i, K] separately (zero padding at both of its ends), concatenate the frames.
+
+    Same length and (start, end) boundaries as `concat_decode`; one compilation per distinct segment length.
+    """
+    segments = _check_segments(vqvae, code_segments)
+    pieces = [_decode(vqvae, params, extra, codes) for codes in segments]
+    return np.concatenate(pieces, axis=0), _tile([len(piece) for piece in pieces])
+
+
+def crossfade_weights(blend_frames: int) -> np.ndarray:
+    """Weights w_m = (m + 1) / (n + 1), m < n, of the incoming segment over an n-frame cross-fade.
+
+    Strictly between 0 and 1, linear, symmetric (w_m + w_{n-1-m} = 1).
+    """
+    return (np.arange(blend_frames, dtype=np.float64) + 1.0) / (blend_frames + 1.0)
+
+
+def blend_decode(vqvae: VQVAE, params, extra, code_segments: Sequence,
+                 blend_frames: int = 8) -> tuple[np.ndarray, Segments]:
+    """Independent decodes joined by a linear cross-fade of n = `blend_frames` frames at each junction.
+
+    Segment i+1 is laid over the last n frames of segment i: in the overlap, frame m (m < n) is
+    (1 - w_m) * tail_i[m] + w_m * head_{i+1}[m] with w_m from `crossfade_weights`. The motion therefore gets
+    SHORTER by n frames per junction: total = sum_i L_i - n * (S - 1), L_i = l*Tz_i. Returned segments are
+    the (start, end) frames of each segment's full decode in the output: they overlap by n frames, and
+    [start_{i+1}, end_i) is the cross-fade between segments i and i+1. Needs L_i >= n at the ends and
+    L_i >= 2n for interior segments (cross-fades never overlap each other). n = 0 is `independent_decode`.
+    Mixing happens in normalised feature space (see the module docstring).
+    """
+    segments = _check_segments(vqvae, code_segments)
+    if not isinstance(blend_frames, (int, np.integer)) or blend_frames < 0:
+        raise T2LMError(f"blend_decode: blend_frames must be a non-negative integer, got {blend_frames!r}")
+    blend_frames = int(blend_frames)
+    pieces = [_decode(vqvae, params, extra, codes) for codes in segments]
+    for i, piece in enumerate(pieces):
+        ends = (i > 0) + (i < len(pieces) - 1)
+        if len(piece) < ends * blend_frames:
+            raise T2LMError(f"blend_decode: segment {i} has {len(piece)} frames, fewer than the "
+                            f"{ends} x {blend_frames} frames of its cross-fade(s)")
+    weights = crossfade_weights(blend_frames)[:, None]
+    out = [pieces[0]]
+    for piece in pieces[1:]:
+        if blend_frames:
+            tail = out[-1][-blend_frames:]
+            mixed = ((1.0 - weights) * tail + weights * piece[:blend_frames]).astype(np.float32)
+            out[-1] = out[-1][:-blend_frames]
+            out.append(mixed)
+        out.append(piece[blend_frames:])
+    return np.concatenate(out, axis=0), _tile([len(piece) for piece in pieces], blend_frames)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# streaming decode
+
+
+def _window_decoder(vqvae: VQVAE):
+    """The jitted decode of one window: (params, extra, codes [1, W, K], valid_codes) -> features [1, l*W, D].
+
+    Codes at positions >= valid_codes are padding: the input of every Conv1D of the decoder is zeroed from
+    the corresponding position on, so the first valid_codes code steps decode exactly as a sequence that ends
+    there (the decoder's own zero padding). valid_codes is traced: one compilation per window size W.
+    """
+    return _window_decoder_cached(vqvae)
+
+
+@functools.lru_cache(maxsize=None)
+def _window_decoder_cached(vqvae: VQVAE):
+    def decode(params, extra, codes, valid_codes):
+        _WINDOW_TRACES[(vqvae, tuple(codes.shape))] += 1
+        window = codes.shape[1]
+
+        def zero_padding_positions(next_fun, args, kwargs, context):
+            if isinstance(context.module, Conv1D) and context.method_name == "__call__":
+                (inputs,) = args
+                length = inputs.shape[1]
+                if length % window:
+                    raise T2LMError(f"streaming decode: decoder layer length {length} is not a multiple of "
+                                    f"the window {window}")
+                keep = jnp.arange(length) < valid_codes * (length // window)
+                args = (jnp.where(keep[None, :, None], inputs, jnp.zeros((), inputs.dtype)),)
+            return next_fun(*args, **kwargs)
+
+        with nn.intercept_methods(zero_padding_positions):
+            return vqvae.decode(params, extra, codes)
+
+    return jax.jit(decode)
+
+
+def streaming_trace_count(vqvae: VQVAE, window_codes: int) -> int:
+    """How many times the streaming window decode of `vqvae` was traced (compiled) for windows of
+    `window_codes` code steps in this process."""
+    shape = (1, window_codes, vqvae.quantizer.num_books)
+    return _WINDOW_TRACES[(vqvae, shape)]
+
+
+def streaming_window_codes(vqvae: VQVAE, chunk_codes: int) -> int:
+    """Window size W = chunk_codes + 2 r in code steps, r = decoder_receptive_field(vqvae.model)."""
+    return chunk_codes + 2 * decoder_receptive_field(vqvae.model)
+
+
+def _code_chunks(codes, vqvae: VQVAE) -> Iterator[np.ndarray]:
+    if hasattr(codes, "shape") and hasattr(codes, "dtype"):  # one array [T, K]
+        yield _check_codes(codes, vqvae, "streaming decode")
+        return
+    for index, chunk in enumerate(codes):
+        yield _check_codes(chunk, vqvae, f"streaming decode, chunk {index}")
+
+
+def streaming_decode(vqvae: VQVAE, params, extra, codes: np.ndarray | jax.Array | Iterable,
+                     chunk_codes: int = 64, *, stats: dict | None = None) -> Iterator[np.ndarray]:
+    """Yields consecutive feature chunks [frames, D] (numpy float32) of a code stream; their concatenation
+    equals `VQVAE.decode` of the whole stream (up to float rounding of the different conv sizes).
+
+    codes: one int array [T, K], or an iterable of int arrays [t_i, K] of any sizes (t_i = 0 allowed),
+    consumed lazily. Every decode is one window of W = chunk_codes + 2r code steps (r =
+    `decoder_receptive_field`), through a single jitted function (one compilation per W; device memory flat
+    in the stream length). With `emitted` code steps output so far, the next window starts at
+    s = max(0, emitted - r), so every emitted code step sees r steps of left context or the stream start:
+      - while more than s + W codes are known to exist, decode codes [s, s + W) and emit code steps
+        [emitted, s + W - r) (full right context): C + r steps for the first window, C after;
+      - once the stream has ended with N <= s + W codes, decode [s, N) padded to W — the padding positions
+        zeroed before every decoder conv, which reproduces the full decode's zero padding at the end — and
+        emit [emitted, N).
+    The stream start needs no special case: the first window starts at code 0, like the full decode.
+    The code buffer holds at most W + (largest input chunk) steps. `stats`, if given, receives
+    window_codes, windows (decode calls), max_buffer_codes and codes (stream length).
+    """
+    if not isinstance(chunk_codes, (int, np.integer)) or chunk_codes < 1:
+        raise T2LMError(f"streaming decode: chunk_codes must be a positive integer, got {chunk_codes!r}")
+    radius = decoder_receptive_field(vqvae.model)
+    window = int(chunk_codes) + 2 * radius
+    num_books = vqvae.quantizer.num_books
+    frames_per_code = vqvae.model.frames_per_code
+    decode = _window_decoder(vqvae)
+    chunks = _code_chunks(codes, vqvae)
+
+    buffer = np.zeros((0, num_books), np.int32)  # code steps [base, base + len(buffer))
+    base = emitted = windows = max_buffer = 0
+    exhausted = False
+    if stats is not None:
+        stats.update(window_codes=window, windows=0, max_buffer_codes=0, codes=0)
+
+    def run_window(start: int, stop: int) -> np.ndarray:
+        nonlocal windows
+        window_codes = buffer[start - base:stop - base]
+        valid = len(window_codes)
+        if valid < window:
+            window_codes = np.concatenate(
+                [window_codes, np.zeros((window - valid, num_books), np.int32)], axis=0)
+        features = decode(params, extra, jnp.asarray(window_codes)[None], jnp.asarray(valid, jnp.int32))
+        windows += 1
+        return features[0]
+
+    while True:
+        start = max(0, emitted - radius)
+        # Pull until we know whether more than start + W codes exist.
+        while not exhausted and base + len(buffer) <= start + window:
+            try:
+                chunk = next(chunks)
+            except StopIteration:
+                exhausted = True
+                break
+            if len(chunk):
+                buffer = np.concatenate([buffer, chunk], axis=0) if len(buffer) else chunk
+                max_buffer = max(max_buffer, len(buffer))
+        total = base + len(buffer)
+        if base + len(buffer) > start + window:  # a full window with right context beyond it
+            stop, emit_stop = start + window, start + window - radius
+        elif emitted < total:  # the stream has ended: last (padded) window
+            stop, emit_stop = total, total
+        else:
+            break
+        features = run_window(start, stop)
+        out = features[(emitted - start) * frames_per_code:(emit_stop - start) * frames_per_code]
+        emitted = emit_stop
+        # Keep only what the next window can read: codes from emitted - r on.
+        drop = max(0, emitted - radius - base)
+        buffer, base = buffer[drop:], base + drop
+        if stats is not None:
+            stats.update(windows=windows, max_buffer_codes=max_buffer, codes=total)
+        yield np.asarray(out, np.float32)
+        if exhausted and emitted >= base + len(buffer):
+            break
+    if stats is not None:
+        stats.update(windows=windows, max_buffer_codes=max_buffer, codes=base + len(buffer))

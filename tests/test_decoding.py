@@ -1,0 +1,246 @@
+"""Long-term decoding: concat = one decode, streaming = full decode, independent / blend lengths and mixing."""
+
+import tracemalloc
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from t2lm_jax import T2LMError
+from t2lm_jax import decoding
+from t2lm_jax.models import VQVAE, QuantizerConfig, decoder_receptive_field, tiny_config
+
+FRAMES = 4  # frames per code step of the tiny config
+TOL = 1e-5
+
+
+@pytest.fixture(scope="module")
+def model():
+    """Tiny VQ-VAE, random init; codebooks N(0, 1) and decoder weights x1.5 so outputs are far from constant."""
+    vqvae = VQVAE(tiny_config(), QuantizerConfig(num_books=2, codebook_size=16, code_dim=64))
+    params, extra = vqvae.init(jax.random.PRNGKey(0))
+    params["codebooks"] = jax.random.normal(jax.random.PRNGKey(1), params["codebooks"].shape)
+    params["decoder"] = jax.tree_util.tree_map(lambda leaf: 1.5 * leaf, params["decoder"])
+    return vqvae, params, extra
+
+
+def random_codes(length, seed):
+    return np.random.default_rng(seed).integers(0, 16, size=(length, 2)).astype(np.int32)
+
+
+def full_decode(model, codes):
+    vqvae, params, extra = model
+    return np.asarray(vqvae.decode(params, extra, jnp.asarray(codes)[None])[0])
+
+
+def test_outputs_are_not_near_constant(model):
+    features = full_decode(model, random_codes(40, 0))
+    assert features.std(axis=0).mean() > 0.05
+
+
+# ----------------------------------------------------------------------------- concat / independent / blend
+
+def test_concat_decode_equals_one_decode_of_the_concatenation(model):
+    segments = [random_codes(n, seed) for seed, n in enumerate([5, 12, 3, 9])]
+    features, bounds = decoding.concat_decode(*model, segments)
+    expected = full_decode(model, np.concatenate(segments))
+    np.testing.assert_allclose(features, expected, atol=TOL, rtol=0)
+    assert bounds == [(0, 20), (20, 68), (68, 80), (80, 116)]
+    assert features.shape == (116, 263)
+
+
+def test_independent_decode_lengths_boundaries_and_pieces(model):
+    segments = [random_codes(n, 10 + seed) for seed, n in enumerate([6, 4, 11])]
+    features, bounds = decoding.independent_decode(*model, segments)
+    assert bounds == [(0, 24), (24, 40), (40, 84)] and features.shape == (84, 263)
+    for (start, end), codes in zip(bounds, segments):
+        np.testing.assert_allclose(features[start:end], full_decode(model, codes), atol=TOL, rtol=0)
+    # Junctions differ from the concatenated decode (the decoder sees different context there).
+    concat, _ = decoding.concat_decode(*model, segments)
+    assert np.abs(concat[20:28] - features[20:28]).max() > 1e-3
+
+
+def np_blend_reference(pieces, n):
+    """Explicit per-frame cross-fade: piece i+1 laid over the last n frames of piece i, w_m = (m+1)/(n+1)."""
+    out = [row for row in pieces[0]]
+    for piece in pieces[1:]:
+        start = len(out) - n
+        for m in range(n):
+            w = (m + 1) / (n + 1)
+            out[start + m] = (1 - w) * out[start + m] + w * piece[m]
+        out.extend(piece[n:])
+    return np.stack(out)
+
+
+@pytest.mark.parametrize("n", [0, 1, 3, 6])
+def test_blend_decode_matches_numpy_reference(model, n):
+    segments = [random_codes(k, 20 + seed) for seed, k in enumerate([4, 5, 3, 7])]
+    features, bounds = decoding.blend_decode(*model, segments, blend_frames=n)
+    pieces = [full_decode(model, codes) for codes in segments]
+    lengths = [len(p) for p in pieces]
+    assert features.shape[0] == sum(lengths) - n * (len(segments) - 1)
+    # Reported boundaries: each segment's full decode, consecutive ones overlapping by n frames.
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1] - n * np.arange(1, len(segments))])
+    assert bounds == [(int(s), int(s) + L) for s, L in zip(starts, lengths)]
+    np.testing.assert_allclose(features, np_blend_reference(pieces, n), atol=TOL, rtol=0)
+    # Away from the junctions: exactly the independent decode of each segment.
+    for i, ((start, end), piece) in enumerate(zip(bounds, pieces)):
+        lo = n if i > 0 else 0
+        hi = len(piece) - (n if i < len(pieces) - 1 else 0)
+        np.testing.assert_allclose(features[start + lo:start + hi], piece[lo:hi], atol=TOL, rtol=0)
+    # At a junction: a linear mix of tail and head.
+    if n:
+        (_, end0), (start1, _) = bounds[0], bounds[1]
+        w = decoding.crossfade_weights(n)[:, None]
+        np.testing.assert_allclose(features[start1:end0], (1 - w) * pieces[0][-n:] + w * pieces[1][:n],
+                                   atol=TOL, rtol=0)
+
+
+def test_blend_zero_equals_independent(model):
+    segments = [random_codes(k, 30 + seed) for seed, k in enumerate([3, 6])]
+    blended, bounds_b = decoding.blend_decode(*model, segments, blend_frames=0)
+    independent, bounds_i = decoding.independent_decode(*model, segments)
+    np.testing.assert_array_equal(blended, independent)
+    assert bounds_b == bounds_i
+
+
+def test_blend_and_input_errors(model):
+    segments = [random_codes(k, 40 + seed) for seed, k in enumerate([4, 1, 4])]  # middle has 4 frames
+    with pytest.raises(T2LMError, match="segment 1"):
+        decoding.blend_decode(*model, segments, blend_frames=3)
+    decoding.blend_decode(*model, segments, blend_frames=2)  # 2 x 2 <= 4 frames is fine
+    with pytest.raises(T2LMError):
+        decoding.blend_decode(*model, segments, blend_frames=-1)
+    with pytest.raises(T2LMError):
+        decoding.concat_decode(*model, [])
+    with pytest.raises(T2LMError):
+        decoding.concat_decode(*model, [np.zeros((3, 3), np.int32)])  # K = 3, model has 2 books
+    with pytest.raises(T2LMError):
+        decoding.concat_decode(*model, [np.full((3, 2), 16, np.int32)])  # code out of range
+    with pytest.raises(T2LMError):
+        list(decoding.streaming_decode(*model, random_codes(5, 0), chunk_codes=0))
+
+
+# ----------------------------------------------------------------------------- streaming
+
+def stream(model, codes, chunk, stats=None):
+    chunks = list(decoding.streaming_decode(*model, codes, chunk_codes=chunk, stats=stats))
+    return np.concatenate(chunks) if chunks else np.zeros((0, 263), np.float32), chunks
+
+
+def test_receptive_field_of_tiny_config():
+    assert decoder_receptive_field(tiny_config()) == 9
+
+
+@pytest.mark.parametrize("length,chunk", [
+    (120, 16),   # chunk divides nothing in particular, several windows
+    (101, 5),    # chunk smaller than r = 9
+    (64, 1),     # the smallest chunk
+    (97, 32),    # chunk not dividing the length
+    (60, 42),    # exactly one full window (W = 60) : the stream ends on a window edge
+    (61, 42),    # one code more than a window
+    (10, 16),    # stream shorter than one window (W = 34)
+    (1, 8),      # a single code step
+])
+def test_streaming_array_equals_full_decode(model, length, chunk):
+    codes = random_codes(length, length * 7 + chunk)
+    stats = {}
+    out, pieces = stream(model, codes, chunk, stats)
+    expected = full_decode(model, codes)
+    assert out.shape == expected.shape
+    np.testing.assert_allclose(out, expected, atol=TOL, rtol=0)
+    radius = decoder_receptive_field(model[0].model)
+    assert stats["window_codes"] == chunk + 2 * radius and stats["codes"] == length
+    # Chunk sizes: C + r codes first (if the stream is long enough), then C per window, the rest last.
+    if length > chunk + 2 * radius:
+        assert len(pieces[0]) == FRAMES * (chunk + radius)
+        assert all(len(p) == FRAMES * chunk for p in pieces[1:-1])
+
+
+def test_streaming_iterator_with_ragged_chunks_equals_full_decode(model):
+    codes = random_codes(157, 3)
+    sizes = [0, 1, 30, 2, 0, 7, 64, 3, 1, 49]
+    assert sum(sizes) == len(codes)
+    splits = np.split(codes, np.cumsum(sizes)[:-1])
+
+    pulled = []
+
+    def lazy():
+        for piece in splits:
+            pulled.append(len(piece))
+            yield piece
+
+    stats = {}
+    generator = decoding.streaming_decode(*model, lazy(), chunk_codes=12, stats=stats)
+    first = next(generator)
+    assert sum(pulled) < len(codes)  # the iterator is consumed lazily
+    out = np.concatenate([first] + list(generator))
+    np.testing.assert_allclose(out, full_decode(model, codes), atol=TOL, rtol=0)
+    assert stats["max_buffer_codes"] <= stats["window_codes"] + max(sizes)
+    # jax arrays as chunks, and an empty stream.
+    out_jax, _ = stream(model, iter([jnp.asarray(s) for s in splits]), 12)
+    np.testing.assert_allclose(out_jax, full_decode(model, codes), atol=TOL, rtol=0)
+    empty, pieces = stream(model, iter([]), 12)
+    assert pieces == [] and empty.shape == (0, 263)
+
+
+def test_streaming_padding_is_needed_for_exactness(model):
+    """Negative control: decoding the padded last window WITHOUT zeroing the padding is not exact, so the
+    equality tests above do test the end-of-stream handling."""
+    vqvae, params, extra = model
+    codes = random_codes(10, 5)
+    window = decoding.streaming_window_codes(vqvae, 16)
+    padded = np.concatenate([codes, np.zeros((window - 10, 2), np.int32)])[None]
+    decode = decoding._window_decoder(vqvae)
+    masked = np.asarray(decode(params, extra, jnp.asarray(padded), jnp.asarray(10, jnp.int32))[0, :40])
+    unmasked = np.asarray(decode(params, extra, jnp.asarray(padded), jnp.asarray(window, jnp.int32))[0, :40])
+    expected = full_decode(model, codes)
+    np.testing.assert_allclose(masked, expected, atol=TOL, rtol=0)
+    assert np.abs(unmasked - expected).max() > 1e-3
+
+
+def test_streaming_memory_is_flat_in_stream_length(model):
+    """What this measures, for a 10x longer lazily generated stream with the output chunks dropped:
+    (1) the jitted window decode is traced (compiled) once, so every call runs the same executable on fixed
+    argument shapes [1, W, K] and its XLA temporaries do not depend on the stream length;
+    (2) the bytes held by live JAX arrays (`jax.live_arrays()`, above those alive before: window
+    inputs/outputs still referenced), sampled at every yield, do not grow; (3) the generator's code buffer stays <= W + input
+    chunk; (4) the tracemalloc peak of host Python/numpy allocations (the code buffer, Python objects; the
+    yielded chunks are views of XLA buffers, which tracemalloc does not see) does not grow."""
+    vqvae = model[0]
+    chunk, piece = 24, 16
+    window = decoding.streaming_window_codes(vqvae, chunk)
+
+    def lazy(num_pieces, seed):
+        rng = np.random.default_rng(seed)
+        for _ in range(num_pieces):
+            yield rng.integers(0, 16, size=(piece, 2)).astype(np.int32)
+
+    def consume(num_pieces):
+        stats, frames, live_peak = {}, 0, 0
+        baseline = sum(array.nbytes for array in jax.live_arrays())  # parameters and anything else alive
+        tracemalloc.start()
+        for out in decoding.streaming_decode(*model, lazy(num_pieces, num_pieces), chunk_codes=chunk,
+                                             stats=stats):
+            frames += len(out)
+            live_peak = max(live_peak, sum(array.nbytes for array in jax.live_arrays()) - baseline)
+        _, host_peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        return frames, live_peak, host_peak, stats
+
+    consume(2)  # warm-up: compilation and first-call allocations
+    traces = decoding.streaming_trace_count(vqvae, window)
+    assert traces == 1
+    short_frames, short_live, short_host, short_stats = consume(25)  # 400 codes
+    long_frames, long_live, long_host, long_stats = consume(250)     # 4000 codes
+    assert (short_frames, long_frames) == (FRAMES * 400, FRAMES * 4000)
+    assert decoding.streaming_trace_count(vqvae, window) == traces  # no recompilation
+    assert long_stats["windows"] > 9 * short_stats["windows"]
+    assert max(short_stats["max_buffer_codes"], long_stats["max_buffer_codes"]) <= window + piece
+    one_window = window * FRAMES * 263 * 4  # bytes of one window's features
+    assert long_live <= short_live + one_window, (short_live, long_live)
+    assert long_live <= 3 * one_window  # about one window's inputs/outputs, not the stream's
+    assert long_host < 1.5 * short_host + 64 * 1024, (short_host, long_host)
+    print(f"live JAX bytes {short_live} / {long_live}; tracemalloc peak {short_host} / {long_host} B "
+          f"for {short_frames} / {long_frames} frames")
