@@ -3,7 +3,7 @@
     python3 experiments/bench/streaming_decode.py [--chunk 256] [--frames 10000 100000]
 
 Each stream length runs in its own subprocess, so peak RSS (resource.getrusage ru_maxrss) is per run. The
-worker consumes `t2lm_jax.decoding.streaming_decode` over random codes fed lazily in 64-code chunks and drops
+worker consumes `t2lm_jax.sampling.streaming_decode` over random codes fed lazily in 64-code chunks and drops
 the output chunks (as a renderer/writer would); it records wall time (compilation included, and without it:
 the first window timed separately), peak RSS and the tracemalloc peak of host Python/numpy allocations. For the
 first (shortest) stream it also runs the one-shot `VQVAE.decode` AFTER the streaming measurement (RSS peak
@@ -30,7 +30,7 @@ def worker(frames: int, chunk: int, compare: bool) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from t2lm_jax import decoding
+    from t2lm_jax import sampling as decoding
     from t2lm_jax.models import VQVAE, QuantizerConfig, decoder_receptive_field, paper_config
 
     vqvae = VQVAE(paper_config(), QuantizerConfig())

@@ -17,6 +17,21 @@ from t2lm_jax.models.vqvae import (
 
 from t2lm_jax.models.quantizer import QuantizerConfig, QuantizerOutput, quantize
 
+from t2lm_jax.models.text2code import (
+    Text2Code,
+    Text2CodeConfig,
+    condition,
+    corrupt_codes,
+    h2_prefill,
+    h2_step,
+    init_h2_cache,
+    init_text2code,
+    paper_text2code_config,
+    shift_codes,
+    step_mask,
+    text2code_loss,
+    tiny_text2code_config,
+)
 from t2lm_jax.models.transformer import (
     MultiHeadAttention,
     Transformer,
@@ -32,6 +47,9 @@ from t2lm_jax.models.transformer import (
 )
 
 __all__ = [
+    "Text2Code", "Text2CodeConfig", "condition", "corrupt_codes", "h2_prefill", "h2_step", "init_h2_cache",
+    "init_text2code", "paper_text2code_config", "shift_codes", "step_mask", "text2code_loss",
+    "tiny_text2code_config",
     "MultiHeadAttention", "Transformer", "TransformerBlock", "TransformerConfig", "attention_mask", "causal_mask",
     "decode_step", "init_cache", "paper_transformer_config", "prefill", "tiny_transformer_config",
     "QuantizerConfig", "QuantizerOutput", "quantize",

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from t2lm_jax import T2LMError
-from t2lm_jax import decoding
+from t2lm_jax import sampling
 from t2lm_jax.models import VQVAE, QuantizerConfig, decoder_receptive_field, tiny_config
 
 FRAMES = 4  # frames per code step of the tiny config
@@ -43,7 +43,7 @@ def test_outputs_are_not_near_constant(model):
 
 def test_concat_decode_equals_one_decode_of_the_concatenation(model):
     segments = [random_codes(n, seed) for seed, n in enumerate([5, 12, 3, 9])]
-    features, bounds = decoding.concat_decode(*model, segments)
+    features, bounds = sampling.concat_decode(*model, segments)
     expected = full_decode(model, np.concatenate(segments))
     np.testing.assert_allclose(features, expected, atol=TOL, rtol=0)
     assert bounds == [(0, 20), (20, 68), (68, 80), (80, 116)]
@@ -52,12 +52,12 @@ def test_concat_decode_equals_one_decode_of_the_concatenation(model):
 
 def test_independent_decode_lengths_boundaries_and_pieces(model):
     segments = [random_codes(n, 10 + seed) for seed, n in enumerate([6, 4, 11])]
-    features, bounds = decoding.independent_decode(*model, segments)
+    features, bounds = sampling.independent_decode(*model, segments)
     assert bounds == [(0, 24), (24, 40), (40, 84)] and features.shape == (84, 263)
     for (start, end), codes in zip(bounds, segments):
         np.testing.assert_allclose(features[start:end], full_decode(model, codes), atol=TOL, rtol=0)
     # Junctions differ from the concatenated decode (the decoder sees different context there).
-    concat, _ = decoding.concat_decode(*model, segments)
+    concat, _ = sampling.concat_decode(*model, segments)
     assert np.abs(concat[20:28] - features[20:28]).max() > 1e-3
 
 
@@ -76,7 +76,7 @@ def np_blend_reference(pieces, n):
 @pytest.mark.parametrize("n", [0, 1, 3, 6])
 def test_blend_decode_matches_numpy_reference(model, n):
     segments = [random_codes(k, 20 + seed) for seed, k in enumerate([4, 5, 3, 7])]
-    features, bounds = decoding.blend_decode(*model, segments, blend_frames=n)
+    features, bounds = sampling.blend_decode(*model, segments, blend_frames=n)
     pieces = [full_decode(model, codes) for codes in segments]
     lengths = [len(p) for p in pieces]
     assert features.shape[0] == sum(lengths) - n * (len(segments) - 1)
@@ -92,15 +92,15 @@ def test_blend_decode_matches_numpy_reference(model, n):
     # At a junction: a linear mix of tail and head.
     if n:
         (_, end0), (start1, _) = bounds[0], bounds[1]
-        w = decoding.crossfade_weights(n)[:, None]
+        w = sampling.crossfade_weights(n)[:, None]
         np.testing.assert_allclose(features[start1:end0], (1 - w) * pieces[0][-n:] + w * pieces[1][:n],
                                    atol=TOL, rtol=0)
 
 
 def test_blend_zero_equals_independent(model):
     segments = [random_codes(k, 30 + seed) for seed, k in enumerate([3, 6])]
-    blended, bounds_b = decoding.blend_decode(*model, segments, blend_frames=0)
-    independent, bounds_i = decoding.independent_decode(*model, segments)
+    blended, bounds_b = sampling.blend_decode(*model, segments, blend_frames=0)
+    independent, bounds_i = sampling.independent_decode(*model, segments)
     np.testing.assert_array_equal(blended, independent)
     assert bounds_b == bounds_i
 
@@ -108,24 +108,24 @@ def test_blend_zero_equals_independent(model):
 def test_blend_and_input_errors(model):
     segments = [random_codes(k, 40 + seed) for seed, k in enumerate([4, 1, 4])]  # middle has 4 frames
     with pytest.raises(T2LMError, match="segment 1"):
-        decoding.blend_decode(*model, segments, blend_frames=3)
-    decoding.blend_decode(*model, segments, blend_frames=2)  # 2 x 2 <= 4 frames is fine
+        sampling.blend_decode(*model, segments, blend_frames=3)
+    sampling.blend_decode(*model, segments, blend_frames=2)  # 2 x 2 <= 4 frames is fine
     with pytest.raises(T2LMError):
-        decoding.blend_decode(*model, segments, blend_frames=-1)
+        sampling.blend_decode(*model, segments, blend_frames=-1)
     with pytest.raises(T2LMError):
-        decoding.concat_decode(*model, [])
+        sampling.concat_decode(*model, [])
     with pytest.raises(T2LMError):
-        decoding.concat_decode(*model, [np.zeros((3, 3), np.int32)])  # K = 3, model has 2 books
+        sampling.concat_decode(*model, [np.zeros((3, 3), np.int32)])  # K = 3, model has 2 books
     with pytest.raises(T2LMError):
-        decoding.concat_decode(*model, [np.full((3, 2), 16, np.int32)])  # code out of range
+        sampling.concat_decode(*model, [np.full((3, 2), 16, np.int32)])  # code out of range
     with pytest.raises(T2LMError):
-        list(decoding.streaming_decode(*model, random_codes(5, 0), chunk_codes=0))
+        list(sampling.streaming_decode(*model, random_codes(5, 0), chunk_codes=0))
 
 
 # ----------------------------------------------------------------------------- streaming
 
 def stream(model, codes, chunk, stats=None):
-    chunks = list(decoding.streaming_decode(*model, codes, chunk_codes=chunk, stats=stats))
+    chunks = list(sampling.streaming_decode(*model, codes, chunk_codes=chunk, stats=stats))
     return np.concatenate(chunks) if chunks else np.zeros((0, 263), np.float32), chunks
 
 
@@ -172,7 +172,7 @@ def test_streaming_iterator_with_ragged_chunks_equals_full_decode(model):
             yield piece
 
     stats = {}
-    generator = decoding.streaming_decode(*model, lazy(), chunk_codes=12, stats=stats)
+    generator = sampling.streaming_decode(*model, lazy(), chunk_codes=12, stats=stats)
     first = next(generator)
     assert sum(pulled) < len(codes)  # the iterator is consumed lazily
     out = np.concatenate([first] + list(generator))
@@ -190,9 +190,9 @@ def test_streaming_padding_is_needed_for_exactness(model):
     equality tests above do test the end-of-stream handling."""
     vqvae, params, extra = model
     codes = random_codes(10, 5)
-    window = decoding.streaming_window_codes(vqvae, 16)
+    window = sampling.streaming_window_codes(vqvae, 16)
     padded = np.concatenate([codes, np.zeros((window - 10, 2), np.int32)])[None]
-    decode = decoding._window_decoder(vqvae)
+    decode = sampling._window_decoder(vqvae)
     masked = np.asarray(decode(params, extra, jnp.asarray(padded), jnp.asarray(10, jnp.int32))[0, :40])
     unmasked = np.asarray(decode(params, extra, jnp.asarray(padded), jnp.asarray(window, jnp.int32))[0, :40])
     expected = full_decode(model, codes)
@@ -210,7 +210,7 @@ def test_streaming_memory_is_flat_in_stream_length(model):
     yielded chunks are views of XLA buffers, which tracemalloc does not see) does not grow."""
     vqvae = model[0]
     chunk, piece = 24, 16
-    window = decoding.streaming_window_codes(vqvae, chunk)
+    window = sampling.streaming_window_codes(vqvae, chunk)
 
     def lazy(num_pieces, seed):
         rng = np.random.default_rng(seed)
@@ -221,7 +221,7 @@ def test_streaming_memory_is_flat_in_stream_length(model):
         stats, frames, live_peak = {}, 0, 0
         baseline = sum(array.nbytes for array in jax.live_arrays())  # parameters and anything else alive
         tracemalloc.start()
-        for out in decoding.streaming_decode(*model, lazy(num_pieces, num_pieces), chunk_codes=chunk,
+        for out in sampling.streaming_decode(*model, lazy(num_pieces, num_pieces), chunk_codes=chunk,
                                              stats=stats):
             frames += len(out)
             live_peak = max(live_peak, sum(array.nbytes for array in jax.live_arrays()) - baseline)
@@ -230,12 +230,12 @@ def test_streaming_memory_is_flat_in_stream_length(model):
         return frames, live_peak, host_peak, stats
 
     consume(2)  # warm-up: compilation and first-call allocations
-    traces = decoding.streaming_trace_count(vqvae, window)
+    traces = sampling.streaming_trace_count(vqvae, window)
     assert traces == 1
     short_frames, short_live, short_host, short_stats = consume(25)  # 400 codes
     long_frames, long_live, long_host, long_stats = consume(250)     # 4000 codes
     assert (short_frames, long_frames) == (FRAMES * 400, FRAMES * 4000)
-    assert decoding.streaming_trace_count(vqvae, window) == traces  # no recompilation
+    assert sampling.streaming_trace_count(vqvae, window) == traces  # no recompilation
     assert long_stats["windows"] > 9 * short_stats["windows"]
     assert max(short_stats["max_buffer_codes"], long_stats["max_buffer_codes"]) <= window + piece
     one_window = window * FRAMES * 263 * 4  # bytes of one window's features
