@@ -18,6 +18,7 @@ rotations are mixed component-wise (not on the rotation manifold) and contacts b
 from __future__ import annotations
 
 import collections
+import dataclasses
 import functools
 from typing import Iterable, Iterator, Sequence
 
@@ -27,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.text2code import Text2CodeConfig, condition, h2_step, init_h2_cache
 from t2lm_jax.models.vqvae import VQVAE, Conv1D, decoder_receptive_field
 
 Segments = list[tuple[int, int]]
@@ -289,3 +291,171 @@ def streaming_decode(vqvae: VQVAE, params, extra, codes: np.ndarray | jax.Array 
             break
     if stats is not None:
         stats.update(windows=windows, max_buffer_codes=max_buffer, codes=base + len(buffer))
+
+
+# ----------------------------------------------------------------------------------------------------------
+# code sampler (H1 once, then cached H2 steps in lax.scan)
+
+# Number of times the jitted sampler was traced, keyed by (text2code config, sampling config, num_steps); see
+# `sampler_trace_count`.
+_SAMPLER_TRACES: collections.Counter = collections.Counter()
+
+_BUCKET = 8  # code-step buckets: max(lengths) rounded up to a multiple of this, capped at max_code_len
+
+
+@dataclasses.dataclass(frozen=True)
+class SamplingConfig:
+    """How codes are drawn from the per-book logits (frozen, hashable: a static jit argument).
+
+    method: "greedy" (argmax; temperature / top_k / top_p ignored) or "sample" (categorical draw).
+    temperature: logits are divided by it before filtering (> 0). top_k: keep the k largest logits per book
+    (0 = off). top_p: nucleus filter, keep the smallest set of largest-probability codes whose cumulative
+    probability is >= top_p, at least one (1.0 = off). Order: temperature, top-k, top-p, draw.
+    """
+
+    method: str = "sample"
+    temperature: float = 1.0
+    top_k: int = 0
+    top_p: float = 1.0
+
+    def __post_init__(self):
+        if self.method not in ("greedy", "sample"):
+            raise T2LMError(f"sampling config: method must be 'greedy' or 'sample', got {self.method!r}")
+        if not isinstance(self.temperature, (int, float)) or not self.temperature > 0:
+            raise T2LMError(f"sampling config: temperature must be > 0, got {self.temperature!r}")
+        if not isinstance(self.top_k, (int, np.integer)) or isinstance(self.top_k, bool) or self.top_k < 0:
+            raise T2LMError(f"sampling config: top_k must be a non-negative integer, got {self.top_k!r}")
+        if not isinstance(self.top_p, (int, float)) or not 0.0 < self.top_p <= 1.0:
+            raise T2LMError(f"sampling config: top_p must be in (0, 1], got {self.top_p!r}")
+
+
+def top_k_filter(logits: jax.Array, k: int) -> jax.Array:
+    """Logits [..., C] with all but the k largest entries of the last axis set to -inf (entries tied with the
+    k-th largest are kept too). k = 0 or k >= C returns the logits unchanged."""
+    size = logits.shape[-1]
+    if k <= 0 or k >= size:
+        return logits
+    kth = jax.lax.top_k(logits, k)[0][..., -1:]
+    return jnp.where(logits >= kth, logits, -jnp.inf)
+
+
+def top_p_filter(logits: jax.Array, p: float) -> jax.Array:
+    """Nucleus filter on logits [..., C]: keeps the smallest set of largest-probability entries whose
+    cumulative softmax probability is >= p (always at least the largest; entries tied with the smallest kept
+    logit are kept too); the rest become -inf. p >= 1 returns the logits unchanged."""
+    if p >= 1.0:
+        return logits
+    order = jnp.argsort(-logits, axis=-1)
+    sorted_logits = jnp.take_along_axis(logits, order, axis=-1)
+    probs = jax.nn.softmax(sorted_logits, axis=-1)
+    before = jnp.cumsum(probs, axis=-1) - probs  # probability mass strictly before each sorted entry
+    keep_sorted = before < p
+    keep_sorted = keep_sorted.at[..., 0].set(True)
+    threshold = jnp.min(jnp.where(keep_sorted, sorted_logits, jnp.inf), axis=-1, keepdims=True)
+    return jnp.where(logits >= threshold, logits, -jnp.inf)
+
+
+def choose_codes(logits: jax.Array, rng: jax.Array, sampling: SamplingConfig) -> jax.Array:
+    """Codes int32 [...] from logits [..., C]: argmax (greedy) or one independent categorical draw per row
+    after temperature, top-k and top-p."""
+    if sampling.method == "greedy":
+        return jnp.argmax(logits, axis=-1).astype(jnp.int32)
+    scaled = logits.astype(jnp.float32) / sampling.temperature
+    scaled = top_p_filter(top_k_filter(scaled, sampling.top_k), sampling.top_p)
+    return jax.random.categorical(rng, scaled, axis=-1).astype(jnp.int32)
+
+
+def code_bucket(cfg: Text2CodeConfig, max_length: int) -> int:
+    """Number of code steps T the sampler runs for a batch whose longest sentence has max_length steps:
+    max_length rounded up to a multiple of 8, capped at cfg.max_code_len."""
+    return min(-(-int(max_length) // _BUCKET) * _BUCKET, cfg.max_code_len)
+
+
+def _h2_scan(cfg: Text2CodeConfig, params, cond: jax.Array, mask: jax.Array, step_fn, forced=None):
+    """Runs H2 over positions 0..T-1 in `lax.scan` with a KV cache of T slots.
+
+    step_fn(t, logits [B, K, C], mask_t [B], forced_t) -> (codes_t [B, K] fed as the next step's previous
+    codes, per-step output). forced: optional [T, B, K] scanned alongside. Returns the stacked outputs
+    (time-major)."""
+    batch, num_steps, _ = cond.shape
+    cache = init_h2_cache(cfg, batch, num_steps)
+    prev = jnp.zeros((batch, cfg.num_books), jnp.int32)  # ignored at position 0 (start vector)
+    xs = (jnp.arange(num_steps, dtype=jnp.int32), jnp.swapaxes(cond, 0, 1), jnp.swapaxes(mask, 0, 1),
+          forced)
+
+    def body(carry, x):
+        cache, prev = carry
+        t, cond_t, mask_t, forced_t = x
+        logits, cache = h2_step(cfg, params, cond_t, prev, cache, t, mask_t)
+        codes_t, out = step_fn(t, logits, mask_t, forced_t)
+        prev = jnp.where(mask_t[:, None], codes_t, 0)  # like the full model: padding steps feed zeros
+        return (cache, prev), out
+
+    _, outputs = jax.lax.scan(body, (cache, prev), xs)
+    return outputs
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _scan_logits(cfg: Text2CodeConfig, params, text_emb: jax.Array, lengths: jax.Array,
+                 codes_in: jax.Array) -> jax.Array:
+    """Teacher-forced logits [B, T, K, C] of codes_in [B, T, K] computed the sampler's way (H1 once, cached H2
+    steps in `lax.scan`); equals `Text2Code.apply(..., codes_in, deterministic=True)` on real steps."""
+    num_steps = codes_in.shape[1]
+    cond, mask = condition(cfg, params, text_emb, lengths, num_steps)
+    forced = jnp.swapaxes(jnp.asarray(codes_in, jnp.int32), 0, 1)
+
+    def step_fn(t, logits, mask_t, forced_t):
+        return forced_t, logits
+
+    logits = _h2_scan(cfg, params, cond, mask, step_fn, forced)
+    return jnp.swapaxes(logits, 0, 1)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 5, 6))
+def _sample_jit(cfg: Text2CodeConfig, params, text_emb, lengths, rng, sampling: SamplingConfig,
+                num_steps: int) -> jax.Array:
+    _SAMPLER_TRACES[(cfg, sampling, num_steps)] += 1
+    cond, mask = condition(cfg, params, text_emb, lengths, num_steps)
+
+    def step_fn(t, logits, mask_t, forced_t):
+        codes_t = choose_codes(logits, jax.random.fold_in(rng, t), sampling)
+        codes_t = jnp.where(mask_t[:, None], codes_t, 0)
+        return codes_t, codes_t
+
+    codes = _h2_scan(cfg, params, cond, mask, step_fn)
+    return jnp.swapaxes(codes, 0, 1)
+
+
+def sample_codes(cfg: Text2CodeConfig, params, text_emb: jax.Array, lengths, rng: jax.Array,
+                 sampling: SamplingConfig = SamplingConfig(), num_steps: int | None = None) -> jax.Array:
+    """Samples codes int32 [B, T, K] for text_emb [B, text_dim] and lengths [B] (code steps Tz_i, concrete
+    ints in 1..max_code_len); steps t >= Tz_i are 0.
+
+    One jitted computation (cfg, sampling and T static): H1 once (`condition`), then H2 position by position
+    with the explicit KV cache in `lax.scan`; step 0 uses the start vector, step t > 0 the codes drawn at
+    t-1. Each book's code is drawn independently from its logits (`choose_codes`) with the key
+    fold_in(rng, t), so the result is a deterministic function of rng. T = num_steps, default
+    `code_bucket(cfg, max(lengths))`: batches of new lengths in the same bucket reuse the compilation.
+    """
+    lengths_np = np.asarray(lengths)
+    if lengths_np.ndim != 1 or not np.issubdtype(lengths_np.dtype, np.integer):
+        raise T2LMError(f"sample_codes: lengths must be a 1-D integer array, got {lengths_np.dtype} "
+                        f"{lengths_np.shape}")
+    if lengths_np.size == 0 or lengths_np.min() < 1 or lengths_np.max() > cfg.max_code_len:
+        raise T2LMError(f"sample_codes: lengths must lie in 1..{cfg.max_code_len}, got {lengths_np.tolist()}")
+    if np.shape(text_emb) != (len(lengths_np), cfg.text_dim):
+        raise T2LMError(f"sample_codes: text_emb must have shape [{len(lengths_np)}, {cfg.text_dim}], got "
+                        f"{np.shape(text_emb)}")
+    if num_steps is None:
+        num_steps = code_bucket(cfg, lengths_np.max())
+    if not lengths_np.max() <= num_steps <= cfg.max_code_len:
+        raise T2LMError(f"sample_codes: num_steps={num_steps} must lie in max(lengths)={lengths_np.max()}.."
+                        f"{cfg.max_code_len}")
+    return _sample_jit(cfg, params, jnp.asarray(text_emb, jnp.float32), jnp.asarray(lengths_np, jnp.int32),
+                       rng, sampling, int(num_steps))
+
+
+def sampler_trace_count(cfg: Text2CodeConfig, sampling: SamplingConfig, num_steps: int) -> int:
+    """How many times `sample_codes` was traced (compiled) for (cfg, sampling, T = num_steps) in this process
+    (any batch size)."""
+    return _SAMPLER_TRACES[(cfg, sampling, num_steps)]

@@ -1,0 +1,104 @@
+"""Code-sampler throughput: scan + KV cache (`sample_codes`, greedy) vs full recomputation (a jitted loop that
+re-runs the whole teacher-forced Text2Code model once per code step), PAPER config, random init, 49 code
+steps per sentence, batches of 1 and 32. Both timed after compilation, side by side in one run.
+
+Usage: python experiments/bench/sampler.py [--repeats N]; writes experiments/results/sampler_bench.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import pathlib
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from t2lm_jax.models.text2code import Text2Code, init_text2code, paper_text2code_config, step_mask
+from t2lm_jax.sampling import SamplingConfig, sample_codes
+
+STEPS = 49
+RESULTS = pathlib.Path(__file__).resolve().parents[1] / "results" / "sampler_bench.md"
+
+
+@functools.partial(jax.jit, static_argnums=(0, 4))
+def full_recompute_greedy(cfg, params, text_emb, lengths, num_steps):
+    """Greedy decode that re-runs the full teacher-forced model (H1 + H2 over all T steps) at every step."""
+    model = Text2Code(cfg)
+    codes = jnp.zeros((text_emb.shape[0], num_steps, cfg.num_books), jnp.int32)
+
+    def body(t, codes):
+        logits = model.apply(params, text_emb, lengths, codes, deterministic=True)
+        step = jax.lax.dynamic_index_in_dim(logits, t, axis=1, keepdims=False)
+        return jax.lax.dynamic_update_index_in_dim(codes, jnp.argmax(step, -1).astype(jnp.int32), t, axis=1)
+
+    codes = jax.lax.fori_loop(0, num_steps, body, codes)
+    return jnp.where(step_mask(lengths, num_steps)[..., None], codes, 0)
+
+
+def timed(fn, repeats):
+    """(compile+first-call seconds, best seconds of `repeats` later calls, last output)."""
+    start = time.perf_counter()
+    out = jax.block_until_ready(fn())
+    first = time.perf_counter() - start
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - start)
+    return first, best, out
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--full-repeats-32", type=int, default=3,
+                        help="repeats of the (slow) full recomputation at batch 32")
+    args = parser.parse_args()
+    cfg = paper_text2code_config()
+    params = init_text2code(cfg, jax.random.PRNGKey(0))
+    greedy = SamplingConfig(method="greedy")
+    rows = []
+    for batch in (1, 32):
+        text_emb = jax.random.normal(jax.random.PRNGKey(batch), (batch, cfg.text_dim))
+        lengths = np.full((batch,), STEPS, np.int32)
+        scan_first, scan_best, scan_codes = timed(
+            lambda: sample_codes(cfg, params, text_emb, lengths, jax.random.PRNGKey(0), greedy), args.repeats)
+        full_repeats = args.full_repeats_32 if batch > 1 else args.repeats
+        full_first, full_best, full_codes = timed(
+            lambda: full_recompute_greedy(cfg, params, text_emb, jnp.asarray(lengths), STEPS), full_repeats)
+        agree = float(np.mean(np.asarray(scan_codes) == np.asarray(full_codes)))
+        steps = batch * STEPS
+        rows.append((batch, steps / scan_best, scan_best, scan_first, steps / full_best, full_best, full_first,
+                     full_best / scan_best, agree))
+        print(rows[-1], flush=True)
+
+    header = ("| sentences | scan+KV code steps/s | scan+KV s/call | scan+KV first call s | full-recompute "
+              "code steps/s | full-recompute s/call | full-recompute first call s | speed-up | codes equal |")
+    lines = [
+        "# Code sampler: scan + KV cache vs full recomputation",
+        "",
+        f"PAPER text2code config (width 512, H1/H2 3 layers x 16 heads, K=2, C=256), random init; greedy; "
+        f"{STEPS} code steps per sentence (1 code step = K=2 codes). Backend: {jax.default_backend()} "
+        f"({jax.devices()[0].device_kind}), {platform.processor() or platform.machine()}, jax {jax.__version__}. "
+        f"Times are the best of {args.repeats} calls after compilation (full recomputation at 32 sentences: "
+        f"best of {args.full_repeats_32}); 'first call' includes compilation. 'codes equal' = fraction of "
+        "identical codes between the two decoders.",
+        "",
+        header,
+        "|" + "---|" * 9,
+    ]
+    for b, sr, sb, sf, fr, fb, ff, speed, agree in rows:
+        lines.append(f"| {b} | {sr:.0f} | {sb:.4f} | {sf:.2f} | {fr:.0f} | {fb:.4f} | {ff:.2f} | "
+                     f"{speed:.1f}x | {agree:.3f} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
