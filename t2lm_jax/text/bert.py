@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.text.weights import load_safetensors_tree
 
 __all__ = [
     "BertConfig",
@@ -318,52 +319,8 @@ def load_bert_params(folder: str | os.PathLike, config: BertConfig | None = None
     and ``position_ids`` buffers are skipped; a missing, extra or mis-shaped tensor raises ``T2LMError``
     naming the file. Returns numpy float32 arrays in the tree of ``init_bert_params``.
     """
-    from safetensors import SafetensorError
-    from safetensors.numpy import load_file
-
     path = _weights_file(folder)
     if config is None:
         config = BertConfig.from_folder(path.parent)
-    try:
-        tensors = load_file(str(path))
-    except (SafetensorError, OSError) as error:
-        raise T2LMError(f"BERT weights file {path} cannot be read: {error}") from None
-
     expected = jax.eval_shape(lambda: init_bert_params(config, jax.random.PRNGKey(0)))
-    expected_flat = {
-        tuple(getattr(k, "key", str(k)) for k in key_path): leaf
-        for key_path, leaf in jax.tree_util.tree_flatten_with_path(expected)[0]
-    }
-    loaded: dict[tuple[str, ...], np.ndarray] = {}
-    unexpected = []
-    for name, tensor in tensors.items():
-        mapped = _flax_path(name)
-        if mapped is None:
-            continue
-        flax_path, transpose = mapped
-        if flax_path not in expected_flat:
-            unexpected.append(name)
-            continue
-        array = np.asarray(tensor, dtype=np.float32)
-        if transpose:
-            array = array.T
-        if array.shape != expected_flat[flax_path].shape:
-            raise T2LMError(
-                f"{path}: tensor {name} has shape {tuple(tensor.shape)}, expected "
-                f"{expected_flat[flax_path].shape[::-1] if transpose else expected_flat[flax_path].shape} "
-                f"for the config in {path.parent / CONFIG_FILE}"
-            )
-        loaded[flax_path] = np.ascontiguousarray(array)
-    missing = sorted(".".join(p) for p in expected_flat if p not in loaded)
-    if unexpected or missing:
-        raise T2LMError(
-            f"{path} does not match a BERT encoder: missing {missing[:5]}{'…' if len(missing) > 5 else ''}, "
-            f"unexpected {sorted(unexpected)[:5]}{'…' if len(unexpected) > 5 else ''}"
-        )
-    params: dict = {}
-    for flax_path, array in loaded.items():
-        node = params
-        for part in flax_path[:-1]:
-            node = node.setdefault(part, {})
-        node[flax_path[-1]] = array
-    return params
+    return load_safetensors_tree(path, expected, _flax_path, "a BERT encoder", path.parent / CONFIG_FILE)

@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.text.weights import load_safetensors_tree
 from t2lm_jax.text.bert import l2_normalize
 from t2lm_jax.text.minilm import TokenBatch, TokenOutputs, file_sha256
 
@@ -381,55 +382,11 @@ def load_clip_text_params(folder: str | os.PathLike, config: CLIPTextConfig | No
     tensor raises ``T2LMError`` naming the file. Returns numpy float32 arrays in the tree of
     ``init_clip_text_params``.
     """
-    from safetensors import SafetensorError
-    from safetensors.numpy import load_file
-
     path = _weights_file(folder)
     if config is None:
         config = CLIPTextConfig.from_folder(path.parent)
-    try:
-        tensors = load_file(str(path))
-    except (SafetensorError, OSError, TypeError) as error:
-        raise T2LMError(f"CLIP weights file {path} cannot be read: {error}") from None
-
     expected = jax.eval_shape(lambda: init_clip_text_params(config, jax.random.PRNGKey(0)))
-    expected_flat = {
-        tuple(getattr(k, "key", str(k)) for k in key_path): leaf
-        for key_path, leaf in jax.tree_util.tree_flatten_with_path(expected)[0]
-    }
-    loaded: dict[tuple[str, ...], np.ndarray] = {}
-    unexpected = []
-    for name, tensor in tensors.items():
-        mapped = _flax_path(name)
-        if mapped is None:
-            continue
-        flax_path, transpose = mapped
-        if flax_path not in expected_flat:
-            unexpected.append(name)
-            continue
-        array = np.asarray(tensor, dtype=np.float32)
-        if transpose:
-            array = array.T
-        want = expected_flat[flax_path].shape
-        if array.shape != want:
-            raise T2LMError(
-                f"{path}: tensor {name} has shape {tuple(tensor.shape)}, expected "
-                f"{tuple(want[::-1]) if transpose else tuple(want)} for the config in {path.parent / CONFIG_FILE}"
-            )
-        loaded[flax_path] = np.ascontiguousarray(array)
-    missing = sorted(".".join(p) for p in expected_flat if p not in loaded)
-    if unexpected or missing:
-        raise T2LMError(
-            f"{path} does not match a CLIP text tower: missing {missing[:5]}{'…' if len(missing) > 5 else ''}, "
-            f"unexpected {sorted(unexpected)[:5]}{'…' if len(unexpected) > 5 else ''}"
-        )
-    params: dict = {}
-    for flax_path, array in loaded.items():
-        node = params
-        for part in flax_path[:-1]:
-            node = node.setdefault(part, {})
-        node[flax_path[-1]] = array
-    return params
+    return load_safetensors_tree(path, expected, _flax_path, "a CLIP text tower", path.parent / CONFIG_FILE)
 
 
 # --- the backbone ---------------------------------------------------------------------------------------

@@ -1,0 +1,64 @@
+"""Loading a safetensors checkpoint into a Flax parameter tree, strictly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Optional
+
+import jax
+import numpy as np
+
+from t2lm_jax.errors import T2LMError
+
+NameToPath = Callable[[str], Optional[tuple[tuple[str, ...], bool]]]
+
+
+def load_safetensors_tree(path: Path, expected_tree, name_to_path: NameToPath, what: str, config_path: Path) -> dict:
+    """numpy float32 parameters in the tree of `expected_tree` (shapes only) from the file at `path`.
+
+    `name_to_path(tensor_name)` gives (Flax path, transpose) or None for tensors to skip. A file that
+    cannot be read, a tensor of the wrong shape, and missing or unexpected tensors raise T2LMError naming
+    the file; `what` names the model ("a BERT encoder") and `config_path` the config the shapes come from.
+    """
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
+    try:
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, TypeError) as error:
+        raise T2LMError(f"weights file {path} cannot be read: {error}") from None
+    expected = {
+        tuple(getattr(k, "key", str(k)) for k in key_path): leaf
+        for key_path, leaf in jax.tree_util.tree_flatten_with_path(expected_tree)[0]
+    }
+    loaded: dict[tuple[str, ...], np.ndarray] = {}
+    unexpected = []
+    for name, tensor in tensors.items():
+        mapped = name_to_path(name)
+        if mapped is None:
+            continue
+        flax_path, transpose = mapped
+        if flax_path not in expected:
+            unexpected.append(name)
+            continue
+        array = np.asarray(tensor, dtype=np.float32)
+        if transpose:
+            array = array.T
+        want = tuple(expected[flax_path].shape)
+        if array.shape != want:
+            raise T2LMError(f"{path}: tensor {name} has shape {tuple(tensor.shape)}, expected "
+                            f"{want[::-1] if transpose else want} for the config in {config_path}")
+        loaded[flax_path] = np.ascontiguousarray(array)
+    missing = sorted(".".join(p) for p in expected if p not in loaded)
+    if unexpected or missing:
+        raise T2LMError(
+            f"{path} does not match {what}: missing {missing[:5]}{'…' if len(missing) > 5 else ''}, "
+            f"unexpected {sorted(unexpected)[:5]}{'…' if len(unexpected) > 5 else ''}"
+        )
+    params: dict = {}
+    for flax_path, array in loaded.items():
+        node = params
+        for part in flax_path[:-1]:
+            node = node.setdefault(part, {})
+        node[flax_path[-1]] = array
+    return params
