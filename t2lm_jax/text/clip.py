@@ -38,9 +38,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.text.encoding import WEIGHTS_FILE, BucketedTextEncoder, TokenBatch, TokenOutputs
 from t2lm_jax.text.weights import load_safetensors_tree
 from t2lm_jax.text.bert import l2_normalize
-from t2lm_jax.text.minilm import TokenBatch, TokenOutputs, file_sha256
 
 __all__ = [
     "CLIPTextConfig",
@@ -55,7 +55,6 @@ __all__ = [
 ]
 
 CLIP_TEXT_NAME = "clip-vit-b32-text"
-WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 _PROJECTION_WEIGHT = "text_projection.weight"
 _LEGACY_EOS_TOKEN_ID = 2
@@ -392,15 +391,7 @@ def load_clip_text_params(folder: str | os.PathLike, config: CLIPTextConfig | No
 # --- the backbone ---------------------------------------------------------------------------------------
 
 
-def _next_multiple(value: int, multiple: int) -> int:
-    return -(-value // multiple) * multiple
-
-
-def _batch_bucket(count: int, batch_size: int) -> int:
-    return min(batch_size, 1 << max(count - 1, 0).bit_length())
-
-
-class CLIPTextEncoder:
+class CLIPTextEncoder(BucketedTextEncoder):
     """Frozen CLIP text encoder over a local Hugging Face folder (a ``TextBackbone``).
 
     Sentence embedding: CLIP BPE tokens (``<|startoftext|> … <|endoftext|>``, truncated to ``max_length`` =
@@ -446,6 +437,7 @@ class CLIPTextEncoder:
             )
         self.name = name if name is not None else f"{CLIP_TEXT_NAME}:{folder.name}"
         self.dim = self.config.output_dim
+        self.hidden_size = self.config.hidden_size
         self.max_length = int(max_length)
         self.length_bucket = int(length_bucket)
         self.normalize = bool(normalize)
@@ -479,13 +471,6 @@ class CLIPTextEncoder:
         except (OSError, ValueError, TypeError) as error:
             raise T2LMError(f"cannot load the CLIP tokenizer from {folder}: {error}") from None
 
-    @property
-    def weights_hash(self) -> str:
-        """SHA-256 of the weights file: cached embeddings are keyed by it."""
-        if self._weights_hash is None:
-            self._weights_hash = file_sha256(self.model_dir / WEIGHTS_FILE)
-        return self._weights_hash
-
     # --- tokenization -----------------------------------------------------------------------------------
 
     def _token_lists(self, texts: Sequence[str]) -> list[list[int]]:
@@ -497,64 +482,6 @@ class CLIPTextEncoder:
             list(texts), truncation=True, max_length=self.max_length, padding=False, return_attention_mask=False
         )
         return [list(ids) for ids in encoded["input_ids"]]
-
-    def _pad(self, token_lists: Sequence[Sequence[int]], length: int | None = None, rows: int | None = None):
-        longest = max((len(ids) for ids in token_lists), default=1)
-        if length is None:
-            length = min(_next_multiple(longest, self.length_bucket), self.max_length)
-        rows = len(token_lists) if rows is None else rows
-        input_ids = np.full((rows, length), self.pad_token_id, np.int32)
-        attention_mask = np.zeros((rows, length), np.int32)
-        for row, ids in enumerate(token_lists):
-            input_ids[row, : len(ids)] = ids
-            attention_mask[row, : len(ids)] = 1
-        return input_ids, attention_mask
-
-    def tokenize(self, texts: Sequence[str]) -> TokenBatch:
-        """Token ids and mask of ``texts``, padded (with the tokenizer's pad id) to the bucketed longest length."""
-        return TokenBatch(*self._pad(self._token_lists(texts)))
-
-    # --- encoding ---------------------------------------------------------------------------------------
-
-    def _batches(self, token_lists: list[list[int]], batch_size: int):
-        """Yields ``(original indices, ids, mask)``; texts sorted by length so batches pad little."""
-        if batch_size < 1:
-            raise T2LMError(f"batch_size={batch_size} must be ≥ 1")
-        order = sorted(range(len(token_lists)), key=lambda i: -len(token_lists[i]))
-        for start in range(0, len(order), batch_size):
-            indices = order[start: start + batch_size]
-            rows = _batch_bucket(len(indices), batch_size)
-            ids, mask = self._pad([token_lists[i] for i in indices], rows=rows)
-            yield indices, ids, mask
-
-    def embed(self, texts: Sequence[str], batch_size: int = 64) -> np.ndarray:
-        """Text embeddings float32 ``[N, dim]`` (projected end-of-text states, L2-normalised if ``normalize``)."""
-        token_lists = self._token_lists(texts)
-        out = np.zeros((len(token_lists), self.dim), np.float32)
-        for indices, ids, mask in self._batches(token_lists, batch_size):
-            self.model_calls += 1
-            vectors = np.asarray(self._sentence_fn(self.params, ids, mask))
-            out[indices] = vectors[: len(indices)]
-        return out
-
-    def encode_tokens(self, texts: Sequence[str], batch_size: int = 64) -> TokenOutputs:
-        """Last hidden states (after the final LayerNorm, zero at padding) ``[N, L, hidden_size]`` and mask,
-        padded to the bucketed longest length of all texts."""
-        token_lists = self._token_lists(texts)
-        longest = max((len(ids) for ids in token_lists), default=1)
-        length = min(_next_multiple(longest, self.length_bucket), self.max_length)
-        hidden = np.zeros((len(token_lists), length, self.config.hidden_size), np.float32)
-        mask = np.zeros((len(token_lists), length), np.int32)
-        for indices, batch_ids, batch_mask in self._batches(token_lists, batch_size):
-            self.model_calls += 1
-            states = np.asarray(self._hidden_fn(self.params, batch_ids, batch_mask))
-            width = states.shape[1]
-            hidden[indices, :width] = states[: len(indices)]
-            mask[indices, :width] = batch_mask[: len(indices)]
-        return TokenOutputs(hidden, mask)
-
-    def __call__(self, texts: Sequence[str], batch_size: int = 64) -> np.ndarray:
-        return self.embed(texts, batch_size=batch_size)
 
     def __repr__(self) -> str:
         return (

@@ -13,19 +13,18 @@ so jit compiles a few shapes only.
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import importlib
 import importlib.resources
 import json
 import os
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import jax
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.text.encoding import BucketedTextEncoder, TokenBatch, TokenOutputs, file_sha256
 from t2lm_jax.text.bert import (
     WEIGHTS_FILE,
     BertConfig,
@@ -75,44 +74,7 @@ def minilm_model_dir() -> Path:
     return folder
 
 
-@functools.lru_cache(maxsize=16)
-def _sha256_cached(path: str, size: int, mtime_ns: int) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 22), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """Hex SHA-256 of a file's bytes (memoised per path, size and modification time)."""
-    stat = os.stat(path)
-    return _sha256_cached(str(Path(path).resolve()), stat.st_size, stat.st_mtime_ns)
-
-
-class TokenBatch(NamedTuple):
-    """Padded token ids and mask, int32 ``[N, L]``; ``L`` a multiple of the length bucket (≤ max length)."""
-
-    input_ids: np.ndarray
-    attention_mask: np.ndarray
-
-
-class TokenOutputs(NamedTuple):
-    """Token-level outputs: ``hidden_states`` float32 ``[N, L, H]`` (zero at padding), mask int32 ``[N, L]``."""
-
-    hidden_states: np.ndarray
-    attention_mask: np.ndarray
-
-
-def _next_multiple(value: int, multiple: int) -> int:
-    return -(-value // multiple) * multiple
-
-
-def _batch_bucket(count: int, batch_size: int) -> int:
-    return min(batch_size, 1 << max(count - 1, 0).bit_length())
-
-
-class MiniLMEncoder:
+class MiniLMEncoder(BucketedTextEncoder):
     """Frozen sentence encoder (all-MiniLM-L6-v2 by default) with a Flax BERT.
 
     Attributes: ``name`` (backbone name), ``dim`` (384), ``max_length`` (tokens, from
@@ -138,6 +100,8 @@ class MiniLMEncoder:
         self.name = name
         self.config = BertConfig.from_folder(folder)
         self.dim = self.config.hidden_size
+        self.hidden_size = self.config.hidden_size
+        self.pad_token_id = self.config.pad_token_id
         self.length_bucket = int(length_bucket)
         self._read_sentence_transformers_config(folder, max_length)
         self.params = jax.device_put(load_bert_params(folder, self.config))
@@ -191,13 +155,6 @@ class MiniLMEncoder:
         except (OSError, ValueError) as error:
             raise T2LMError(f"cannot load the tokenizer from {folder}: {error}") from None
 
-    @property
-    def weights_hash(self) -> str:
-        """SHA-256 of the weights file: cached embeddings are keyed by it."""
-        if self._weights_hash is None:
-            self._weights_hash = file_sha256(self.model_dir / WEIGHTS_FILE)
-        return self._weights_hash
-
     # --- tokenization -----------------------------------------------------------------------------------
 
     def _token_lists(self, texts: Sequence[str]) -> list[list[int]]:
@@ -212,63 +169,6 @@ class MiniLMEncoder:
             prepared, truncation=True, max_length=self.max_length, padding=False, return_attention_mask=False
         )
         return encoded["input_ids"]
-
-    def _pad(self, token_lists: Sequence[Sequence[int]], length: int | None = None, rows: int | None = None):
-        longest = max((len(ids) for ids in token_lists), default=1)
-        if length is None:
-            length = min(_next_multiple(longest, self.length_bucket), self.max_length)
-        rows = len(token_lists) if rows is None else rows
-        input_ids = np.full((rows, length), self.config.pad_token_id, np.int32)
-        attention_mask = np.zeros((rows, length), np.int32)
-        for row, ids in enumerate(token_lists):
-            input_ids[row, : len(ids)] = ids
-            attention_mask[row, : len(ids)] = 1
-        return input_ids, attention_mask
-
-    def tokenize(self, texts: Sequence[str]) -> TokenBatch:
-        """Token ids and mask of ``texts``, padded to the bucketed longest length."""
-        return TokenBatch(*self._pad(self._token_lists(texts)))
-
-    # --- encoding ---------------------------------------------------------------------------------------
-
-    def _batches(self, token_lists: list[list[int]], batch_size: int):
-        """Yields ``(original indices, ids, mask)``; texts sorted by length so batches pad little."""
-        if batch_size < 1:
-            raise T2LMError(f"batch_size={batch_size} must be ≥ 1")
-        order = sorted(range(len(token_lists)), key=lambda i: -len(token_lists[i]))
-        for start in range(0, len(order), batch_size):
-            indices = order[start: start + batch_size]
-            rows = _batch_bucket(len(indices), batch_size)
-            ids, mask = self._pad([token_lists[i] for i in indices], rows=rows)
-            yield indices, ids, mask
-
-    def embed(self, texts: Sequence[str], batch_size: int = 64) -> np.ndarray:
-        """Sentence embeddings float32 ``[N, dim]``, mean-pooled and L2-normalised, in the order of ``texts``."""
-        token_lists = self._token_lists(texts)
-        out = np.zeros((len(token_lists), self.dim), np.float32)
-        for indices, ids, mask in self._batches(token_lists, batch_size):
-            self.model_calls += 1
-            vectors = np.asarray(self._sentence_fn(self.params, ids, mask))
-            out[indices] = vectors[: len(indices)]
-        return out
-
-    def encode_tokens(self, texts: Sequence[str], batch_size: int = 64) -> TokenOutputs:
-        """Last hidden states and mask for every text, padded to the bucketed longest length of all texts."""
-        token_lists = self._token_lists(texts)
-        longest = max((len(ids) for ids in token_lists), default=1)
-        length = min(_next_multiple(longest, self.length_bucket), self.max_length)
-        hidden = np.zeros((len(token_lists), length, self.dim), np.float32)
-        mask = np.zeros((len(token_lists), length), np.int32)
-        for indices, batch_ids, batch_mask in self._batches(token_lists, batch_size):
-            self.model_calls += 1
-            states = np.asarray(self._hidden_fn(self.params, batch_ids, batch_mask))
-            width = states.shape[1]
-            hidden[indices, :width] = states[: len(indices)]
-            mask[indices, :width] = batch_mask[: len(indices)]
-        return TokenOutputs(hidden, mask)
-
-    def __call__(self, texts: Sequence[str], batch_size: int = 64) -> np.ndarray:
-        return self.embed(texts, batch_size=batch_size)
 
     def __repr__(self) -> str:
         return f"MiniLMEncoder(name={self.name!r}, dim={self.dim}, max_length={self.max_length}, dir={self.model_dir})"
