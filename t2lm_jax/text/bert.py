@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.text.weights import load_safetensors_tree
+from t2lm_jax.text.weights import load_safetensors_tree, merged_name_parts
 
 __all__ = [
     "BertConfig",
@@ -279,16 +279,7 @@ def _flax_path(name: str) -> tuple[tuple[str, ...], bool] | None:
         name = name[len("bert."):]
     if name.startswith(_IGNORED_PREFIXES) or name.endswith(_IGNORED_SUFFIXES):
         return None
-    parts = name.split(".")
-    merged: list[str] = []
-    index = 0
-    while index < len(parts):
-        if parts[index] == "layer" and index + 1 < len(parts) and parts[index + 1].isdigit():
-            merged.append(f"layer_{parts[index + 1]}")
-            index += 2
-        else:
-            merged.append(parts[index])
-            index += 1
+    merged = merged_name_parts(name, "layer")
     *modules, leaf = merged
     if not modules:
         return (tuple(merged), False)

@@ -39,7 +39,7 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.text.encoding import WEIGHTS_FILE, BucketedTextEncoder, TokenBatch, TokenOutputs
-from t2lm_jax.text.weights import load_safetensors_tree
+from t2lm_jax.text.weights import load_safetensors_tree, merged_name_parts
 from t2lm_jax.text.bert import l2_normalize
 
 __all__ = [
@@ -331,16 +331,7 @@ def _flax_path(name: str) -> tuple[tuple[str, ...], bool] | None:
         return None
     if name.startswith("text_model."):
         name = name[len("text_model."):]
-    parts = name.split(".")
-    merged: list[str] = []
-    index = 0
-    while index < len(parts):
-        if parts[index] == "layers" and index + 1 < len(parts) and parts[index + 1].isdigit():
-            merged.append(f"layers_{parts[index + 1]}")
-            index += 2
-        else:
-            merged.append(parts[index])
-            index += 1
+    merged = merged_name_parts(name, "layers")
     *modules, leaf = merged
     if not modules:
         return (tuple(merged), False)

@@ -13,6 +13,21 @@ from t2lm_jax.errors import T2LMError
 NameToPath = Callable[[str], Optional[tuple[tuple[str, ...], bool]]]
 
 
+def merged_name_parts(name: str, container: str) -> list[str]:
+    """A PyTorch tensor name split at dots, with `container.N` merged into Flax's `container_N`."""
+    parts = name.split(".")
+    merged: list[str] = []
+    index = 0
+    while index < len(parts):
+        if parts[index] == container and index + 1 < len(parts) and parts[index + 1].isdigit():
+            merged.append(f"{container}_{parts[index + 1]}")
+            index += 2
+        else:
+            merged.append(parts[index])
+            index += 1
+    return merged
+
+
 def load_safetensors_tree(path: Path, expected_tree, name_to_path: NameToPath, what: str, config_path: Path) -> dict:
     """numpy float32 parameters in the tree of `expected_tree` (shapes only) from the file at `path`.
 
