@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import optax
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models.transformer import (
     Cache,
     Transformer,
@@ -107,13 +108,7 @@ class Text2CodeConfig:
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "Text2CodeConfig":
         """Builds a config from a dict / ml_collections ConfigDict (h1, h2 as nested mappings); unknown keys are
         an error."""
-        if hasattr(mapping, "to_dict"):
-            mapping = mapping.to_dict()
-        mapping = dict(mapping)
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(mapping) - known)
-        if unknown:
-            raise T2LMError(f"text2code config: unknown field(s) {unknown}; known fields are {sorted(known)}")
+        mapping = fields_from_mapping(cls, mapping, "text2code")
         for name in ("h1", "h2"):
             if name in mapping and not isinstance(mapping[name], TransformerConfig):
                 mapping[name] = TransformerConfig.from_mapping(mapping[name])

@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.configs import fields_from_mapping
 
 _DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16, "float16": jnp.float16, "float64": jnp.float64}
 _INIT_STDDEV = 0.02  # GPT / T2M-GPT: Linear weights ~ N(0, 0.02), biases zero, LayerNorm (1, 0)
@@ -90,13 +91,7 @@ class TransformerConfig:
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "TransformerConfig":
         """Builds a config from a dict / ml_collections ConfigDict; unknown keys are an error."""
-        if hasattr(mapping, "to_dict"):
-            mapping = mapping.to_dict()
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(mapping) - known)
-        if unknown:
-            raise T2LMError(f"Transformer config: unknown field(s) {unknown}; known fields are {sorted(known)}")
-        return cls(**dict(mapping))
+        return cls(**fields_from_mapping(cls, mapping, "Transformer"))
 
 
 def paper_transformer_config(**overrides) -> TransformerConfig:

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models import quantizer as q
 
 # Kernel sizes of the architecture (fixed by the reference family); `decoder_code_dependency` reads these too.
@@ -81,13 +82,7 @@ class VQVAEConfig:
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "VQVAEConfig":
         """Builds a config from a dict / ml_collections ConfigDict; unknown keys are an error."""
-        if hasattr(mapping, "to_dict"):
-            mapping = mapping.to_dict()
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(mapping) - known)
-        if unknown:
-            raise T2LMError(f"VQ-VAE config: unknown field(s) {unknown}; known fields are {sorted(known)}")
-        return cls(**dict(mapping))
+        return cls(**fields_from_mapping(cls, mapping, "VQ-VAE"))
 
 
 def paper_config(**overrides) -> VQVAEConfig:
