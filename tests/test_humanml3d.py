@@ -135,6 +135,35 @@ def test_texts_round_trip(tmp_path):
     assert not (tmp_path / "b.txt").exists()
 
 
+def test_mirrored_captions_swap_every_side_word():
+    kick = hml.parse_text_line(KICK)
+    mirrored = kick.mirrored()
+    assert mirrored.caption == "a man kicks something with his right leg."
+    assert mirrored.tokens == tuple(t.replace("left/", "right/") for t in KICK_TOKENS)
+    assert mirrored.mirrored() == kick
+    crop = hml.Caption("Left, RIGHT and right-handed, then leftwards", ("left/ADV", "right/ADV", "and/CCONJ",
+                       "righthanded/ADJ", "then/ADV", "leftwards/ADV"), 1.5, 4.0)
+    assert crop.mirrored() == hml.Caption("Right, LEFT and left-handed, then rightwards", (
+        "right/ADV", "left/ADV", "and/CCONJ", "lefthanded/ADJ", "then/ADV", "rightwards/ADV"), 1.5, 4.0)
+    turn = hml.Caption("someone turns clockwise, then Counterclockwise, moving rightward",
+                       ("someone/PRON", "turn/VERB", "clockwise/ADV", "then/ADV", "Counterclockwise/ADV", "move/VERB",
+                        "rightward/ADV"))
+    assert turn.mirrored().caption == "someone turns counterclockwise, then Clockwise, moving leftward"
+    assert turn.mirrored().tokens[2] == "counterclockwise/ADV" and turn.mirrored().tokens[4] == "Clockwise/ADV"
+    assert turn.mirrored().mirrored() == turn
+    # Other spellings of counterclockwise mirror to "clockwise" (whole words: no "counter-counterclockwise").
+    other = hml.Caption("spins counter-clockwise, anticlockwise or counter clockwise",
+                        ("spin/VERB", "counterclockwise/ADV", "anticlockwise/ADV", "or/CCONJ", "counter/ADV",
+                         "clockwise/ADV"))
+    assert other.mirrored() == hml.Caption("spins clockwise, clockwise or clockwise",
+                                           ("spin/VERB", "clockwise/ADV", "clockwise/ADV", "or/CCONJ", "clockwise/ADV"))
+    # Words that merely contain a side word are left alone; so are captions without one.
+    plain = hml.Caption("a person writes brightly and cleftly", ("a/DET", "person/NOUN", "write/VERB", "brightly/ADV"))
+    assert plain.mirrored() == plain
+    pairs = dict(hml.MIRROR_WORD_PAIRS)
+    assert pairs["left"] == "right" and pairs["clockwise"] == "counterclockwise" and pairs["leftward"] == "rightward"
+
+
 def test_read_texts_missing_file(tmp_path):
     with pytest.raises(T2LMError, match="nothere.txt"):
         hml.read_texts(tmp_path / "nothere.txt")

@@ -62,8 +62,11 @@ def grid_params(family):
         yield params
 
 
-COUNT_WORDS = {1: ("once", "a", "one"), 2: ("twice", "two"), 3: ("three",), 4: ("four",), 5: ("five",), 6: ("six",),
-               7: ("seven",), 8: ("eight",)}
+COUNT_WORDS = {1: ("once", "a", "an", "one", "single"), 2: ("twice", "two", "2", "couple"), 3: ("three", "3", "few"),
+               4: ("four", "4", "several"), 5: ("five", "5", "several"), 6: ("six", "6", "several"),
+               7: ("seven", "7"), 8: ("eight", "8")}
+# Words that name a side: a right turn is clockwise seen from above.
+SIDE_WORDS = {"left": {"left", "leftward", "counterclockwise"}, "right": {"right", "rightward", "clockwise"}}
 
 
 def expected_words(family, params):
@@ -72,33 +75,44 @@ def expected_words(family, params):
     for key in ("side", "hand", "foot", "leg", "arms", "turn_side"):
         value = params.get(key)
         if value in ("left", "right"):
-            groups.append({value})
+            groups.append(SIDE_WORDS[value])
         elif value == "both":
             groups.append({"both"})
     if family in ("jump", "hop", "squat", "clap", "punch", "kick", "wave", "bow"):
         groups.append(set(COUNT_WORDS[params["count"]]))
     if family == "raise_arms" and params["count"] == 2:
-        groups.append({"twice", "two"})
+        groups.append({"twice", "two", "2", "couple"})
     if family == "side_step":
         groups.append(set(COUNT_WORDS[params["steps"]]))
-    speed = {"slow": {"slowly", "slow"}, "fast": {"quickly", "fast", "briskly", "quick", "brisk"},
-             "jog": {"jog", "jogs", "jogging", "slowly"}, "sprint": {"sprints", "dashes", "fast", "sprint"}}
+    speed = {"slow": {"slowly", "slow", "leisurely", "strolls", "stroll", "ambles", "amble"},
+             "fast": {"quickly", "fast", "briskly", "quick", "brisk", "strides", "stride", "hurries", "hurry"},
+             "jog": {"jog", "jogs", "jogging", "slowly", "slow", "trots", "trot", "easy", "light", "lightly"},
+             "sprint": {"sprints", "sprint", "sprinting", "dashes", "dash", "races", "race", "racing", "fast", "full",
+                        "top"}}
     if family in ("walk", "walk_sideways", "run") and params["speed"] in speed:
         groups.append(speed[params["speed"]])
     if params.get("direction") == "backward":
-        groups.append({"backward", "backwards", "backs"})
+        groups.append({"backward", "backwards", "backs", "back"})
+    if family in ("jump", "hop"):
+        forward = params.get("kind", params.get("direction")) == "forward"
+        groups.append({"forward", "forwards", "ahead"} if forward else {"place", "spot", "up"})
     if family == "jump":
         groups.append({"high", "big"} if params["height"] == "high" else {"small", "low", "little", "lightly"})
     if family == "squat":
-        groups.append({"deep", "deeply", "low", "all"} if params["depth"] == "deep" else {"shallow", "half", "slightly", "little", "halfway"})
+        groups.append({"deep", "deeply", "low", "all", "full"} if params["depth"] == "deep"
+                      else {"shallow", "half", "slightly", "little", "halfway", "slight"})
     if family == "bow":
         groups.append({"deep", "deeply", "low"} if params["depth"] == "deep" else {"slight", "slightly", "small", "little"})
     if family == "punch" and params["hand"] == "alternate":
         groups.append({"alternating", "each"})
     if family == "kick":
         groups.append({"side", "sideways"} if params["direction"] == "side" else {"forward", "front"})
+        groups.append({"high", "big"} if params["height"] == "high" else {"low", "small"})
     if family == "clap":
-        groups.append({"overhead", "head"} if params["position"] == "overhead" else {"front"})
+        groups.append({"overhead", "head"} if params["position"] == "overhead" else {"front", "chest"})
+    if family == "raise_arms":
+        groups.append({"up": {"up", "above", "overhead", "upward"}, "forward": {"forward", "front"},
+                       "sideways": {"sideways", "side", "sides", "laterally"}}[params["direction"]])
     return groups
 
 
@@ -119,15 +133,20 @@ def test_every_template_word_is_in_the_lexicon():
     for text in caps.template_texts():
         for word in caps.words_of(text):
             assert word in caps.LEXICON, (word, text)
-    # Every template of every family, for every parameter combination and many random synonym picks.
+    # Every template of every family in every form, for every parameter combination and many random
+    # synonym picks (tests/test_captions.py renders random parameters too).
     for family in caps.FAMILY_TEMPLATES:
         for params in grid_params(family):
-            for seed in range(12):
-                for template in caps.FAMILY_TEMPLATES[family](dict(params), np.random.default_rng(seed)):
-                    for subject in caps.SUBJECTS:
-                        caption = caps.tag(caps._fill(template, subject, np.random.default_rng(seed)))
-                        assert all(t.rpartition("/")[2] in caps.POS_TAGS for t in caption.tokens)
-                        assert len(caption.tokens) == len(caption.caption.split())
+            for seed in range(6):
+                phrasings = caps.FAMILY_TEMPLATES[family](dict(params), np.random.default_rng(seed))
+                assert len(phrasings.sentences) >= 7 and len(phrasings.phrases) >= 2, (family, params)
+                rendered = [(template, form) for template in phrasings.sentences
+                            for form in ("subject", "pronoun", "imperative")]
+                rendered += [(template, "phrase") for template in phrasings.phrases]
+                for template, form in rendered:
+                    caption = caps.tag(caps.render(template, form, np.random.default_rng(seed)))
+                    assert all(t.rpartition("/")[2] in caps.POS_TAGS for t in caption.tokens)
+                    assert len(caption.tokens) == len(caption.caption.split())
 
 
 def test_unknown_words_and_values_raise():
@@ -152,12 +171,12 @@ def test_tagging_follows_humanml3d_token_style():
     assert caps.number_words(40) == "forty"
 
 
-def test_three_phrasings_that_say_the_parameters():
+def test_six_phrasings_that_say_the_parameters():
     for family in caps.FAMILY_TEMPLATES:
         for index, params in enumerate(grid_params(family)):
             rng = np.random.default_rng(index)
             captions = caps.captions_for(ActionSample(family, params, None), rng)
-            assert len(captions) == 3 and len({c.caption for c in captions}) == 3
+            assert len(captions) == caps.CAPTIONS_PER_MOTION == 6 and len({c.caption for c in captions}) == 6
             for caption in captions:
                 assert lemmas(caption) & caps.FAMILY_KEYWORDS[family], (family, caption.caption)
                 words = caption_words(caption)
@@ -184,14 +203,19 @@ def test_chain_captions_name_every_action_in_order():
     turn = ActionSample("turn", {"side": "left", "angle_deg": 180}, None)
     wave = ActionSample("wave", {"hand": "right", "count": 3}, None)
     for samples in ([walk, turn], [walk, turn, wave]):
-        captions = caps.chain_caption(samples, np.random.default_rng(1))
-        assert len({c.caption for c in captions}) == 3
-        for caption in captions:
-            text = caption.caption
-            assert text.index("walk") < text.index("turn")
-            assert "left" in text and ("then" in text or "after that" in text)
-            if len(samples) == 3:
-                assert text.index("turn") < text.rindex("wave") and "right" in text
+        for seed in range(10):
+            captions = caps.chain_caption(samples, np.random.default_rng(seed))
+            assert len(captions) == caps.CAPTIONS_PER_MOTION and len({c.caption for c in captions}) == len(captions)
+            for caption in captions:
+                text, lemmas_in_order = caption.caption, [t.rpartition("/")[0] for t in caption.tokens]
+
+                def first(family):
+                    return min(i for i, lemma in enumerate(lemmas_in_order) if lemma in caps.FAMILY_KEYWORDS[family])
+
+                assert first("walk") < first("turn"), text
+                assert SIDE_WORDS["left"] & caption_words(caption) and ("then" in text or "after that" in text)
+                if len(samples) == 3:
+                    assert first("turn") < first("wave") and SIDE_WORDS["right"] & caption_words(caption), text
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -289,8 +313,9 @@ NUMBER = {w: i for i, w in enumerate(caps._ONES)} | {w: 10 * i for i, w in enume
 def parse_angle(text):
     """The turn angle a caption names (degrees), read the way a person would."""
     words = re.findall(r"[a-z0-9]+", text.lower())
-    if "degrees" in words:
-        end = words.index("degrees")
+    joined = " ".join(words)
+    if "degrees" in words or "degree" in words:
+        end = words.index("degrees" if "degrees" in words else "degree")
         start = end
         while start > 0 and (words[start - 1] in NUMBER or words[start - 1] in ("hundred", "and") or words[start - 1].isdigit()):
             start -= 1
@@ -304,24 +329,25 @@ def parse_angle(text):
             else:
                 current += NUMBER[w]
         return total + current
-    if "all the way around" in text or "full circle" in text:
+    if any(phrase in joined for phrase in ("all the way around", "full circle", "full turn", "full rotation",
+                                           "full spin", "complete turn", "complete circle")) or {"spin", "spins"} & set(words):
         return 360
-    if "three quarters" in text:
+    if "three quarter" in joined:
         return 270
-    if "quarter of the way" in text:
+    if "quarter" in words:
         return 90
-    if "around" in words:
+    if any(phrase in joined for phrase in ("half turn", "opposite direction", "other way")) or "around" in words:
         return 180
-    if "slightly" in words or "a little" in text:
+    if any(phrase in joined for phrase in ("a little", "slight turn", "small turn")) or "slightly" in words:
         return 45
-    if "sharply" in words:
+    if "sharply" in words or "sharp" in words:
         return 135
     return 90
 
 
 def side_of(text):
-    words = re.findall(r"[a-z]+", text)
-    return ("left" in words) - ("right" in words)
+    words = set(re.findall(r"[a-z]+", text.lower()))
+    return bool(words & SIDE_WORDS["left"]) - bool(words & SIDE_WORDS["right"])
 
 
 def root_path(joints):
@@ -338,12 +364,13 @@ def check_agreement(family, joints, texts):
     for text in texts:
         words = set(re.findall(r"[a-z]+", text))
         circle = bool(words & {"circle", "circles"})
-        turning = bool(words & {"turns", "turning"})
+        turning = bool(words & {"turn", "turns", "turning", "pivot", "pivots", "pivoting", "rotate", "rotates",
+                                "rotating", "spin", "spins", "spinning"})
         if family == "walk":
             assert root_path(joints) > 0.5, text
             if not circle and not turning:
                 net = joints[-1, 0, 2] - joints[0, 0, 2]
-                assert (net < -0.3) if words & {"backward", "backwards"} else (net > 0.3), (text, net)
+                assert (net < -0.3) if words & {"backward", "backwards", "back", "backs"} else (net > 0.3), (text, net)
         if family == "turn" or (family in ("walk", "run") and turning and not circle):
             change = heading_change_deg(joints)
             named = parse_angle(text) * side_of(text)
@@ -395,7 +422,7 @@ def test_tokens_and_family_words(corpus):
             assert caption.tokens and all(pos in caps.POS_TAGS for pos in caption.pos_tags), caption
             assert all(word == word.lower() for word in caption.words)
         if meta[motion_id]["source"] == "procedural":
-            assert len(captions) == 3 and len({c.caption for c in captions}) == 3
+            assert len(captions) == 6 and len({c.caption for c in captions}) == 6
             for caption in captions:
                 assert caption.is_whole_clip
                 assert lemmas(caption) & caps.FAMILY_KEYWORDS[meta[motion_id]["family"]], caption.caption
@@ -434,12 +461,12 @@ def test_transitions_json_matches_the_stored_motions(corpus):
             assert blend[0] == segment["start"] and blend[1] - blend[0] == sc.BLEND_FRAMES
         for segment in segments:
             assert segment["end"] - segment["start"] >= 30
-            assert len(segment["captions"]) == 3
+            assert len(segment["captions"]) == 6
             for text in segment["captions"]:
                 assert lemmas(caps.tag(text.rstrip("."))) & caps.FAMILY_KEYWORDS[segment["family"]], text
         whole = [c for c in captions if c.is_whole_clip]
         crops = [c for c in captions if not c.is_whole_clip]
-        assert [c.caption for c in whole] == reference["captions"] and len(whole) == 3
+        assert [c.caption for c in whole] == reference["captions"] and len(whole) == 6
         assert [c.frame_range() for c in crops] == [(s["start"], s["end"]) for s in segments]
         assert [c.caption for c in crops] == [s["captions"][0] for s in segments]
         # Natural transitions: no joint jumps faster at a junction than anywhere inside the segments.

@@ -80,6 +80,42 @@ def token_pos_tags(tokens: Sequence[str]) -> list[str]:
     return [split_token(t)[1] for t in tokens]
 
 
+# Side words and their mirror images (`Caption.mirrored`), each pair swapped both ways.
+MIRROR_WORD_PAIRS = (
+    ("left", "right"),
+    ("leftward", "rightward"),
+    ("leftwards", "rightwards"),
+    ("leftmost", "rightmost"),
+    ("lefthand", "righthand"),  # HumanML3D's token of "left-hand" (its script drops hyphens)
+    ("lefthanded", "righthanded"),
+    ("clockwise", "counterclockwise"),
+)
+# Other spellings of counterclockwise, mirrored one way (see `Caption.mirrored`).
+MIRROR_ONE_WAY = {"anticlockwise": "clockwise", "anti-clockwise": "clockwise", "counter-clockwise": "clockwise",
+                  "counter clockwise": "clockwise"}
+_MIRROR_MAP = {**{a: b for a, b in MIRROR_WORD_PAIRS}, **{b: a for a, b in MIRROR_WORD_PAIRS}, **MIRROR_ONE_WAY}
+# Longest first, so "counter-clockwise" is one match and not "counter-" + "clockwise". Word boundaries
+# treat a hyphen as a break: "left-handed" contains the side word "left".
+_MIRROR_TEXT_RE = re.compile(
+    r"\b(?:" + "|".join(re.escape(w).replace(r"\ ", r"\s+") for w in sorted(_MIRROR_MAP, key=len, reverse=True))
+    + r")\b", re.IGNORECASE)
+
+
+def _with_case(word: str, like: str) -> str:
+    """`word` in the letter case of `like`: lower, Capitalised or UPPER."""
+    if like.isupper() and len(like) > 1:
+        return word.upper()
+    if like[:1].isupper():
+        return word[:1].upper() + word[1:]
+    return word
+
+
+def _mirror_word(word: str) -> str:
+    """The mirror image of one side word (any case; other words unchanged)."""
+    key = re.sub(r"\s+", " ", word.lower())
+    return _with_case(_MIRROR_MAP[key], word) if key in _MIRROR_MAP else word
+
+
 @dataclasses.dataclass(frozen=True)
 class Caption:
     """One line of a texts/ID.txt file.
@@ -119,13 +155,29 @@ class Caption:
         return int(self.start_s * fps), int(self.end_s * fps)
 
     def mirrored(self) -> "Caption":
-        """The caption of the left-right mirrored motion: 'left' and 'right' swapped (HumanML3D's "M" files)."""
-        swap = {"left": "right", "right": "left", "Left": "Right", "Right": "Left"}
-        text = re.sub(r"\b(left|right|Left|Right)\b", lambda m: swap[m.group(1)], self.caption)
-        tokens = []
-        for token in self.tokens:
-            word, pos = split_token(token)
-            tokens.append(f"{swap.get(word, word)}/{pos}")
+        """The caption of the left-right mirrored motion (HumanML3D's "M" files): every side word swapped.
+
+        Side words (`MIRROR_WORD_PAIRS`: left/right, leftward(s)/rightward(s), leftmost/rightmost,
+        clockwise/counterclockwise, ...) are swapped in the text and in the tokens, in any case
+        ("Left" -> "Right", "LEFT" -> "RIGHT") and inside hyphenated words ("left-handed" ->
+        "right-handed"; HumanML3D's tokens drop the hyphen: "lefthanded" -> "righthanded"). The other
+        spellings of counterclockwise ("anticlockwise", "anti-clockwise", "counter-clockwise", "counter
+        clockwise") mirror to "clockwise", whose mirror is the canonical "counterclockwise": `mirrored`
+        is an involution on every caption that spells it "counterclockwise". Like HumanML3D's script,
+        it swaps "right" in every sense ("right away" too).
+        """
+        text = _MIRROR_TEXT_RE.sub(lambda m: _mirror_word(m.group(0)), self.caption)
+        tokens, index = [], 0
+        while index < len(self.tokens):
+            word, pos = split_token(self.tokens[index])
+            if word.lower() == "counter" and index + 1 < len(self.tokens):
+                following, following_pos = split_token(self.tokens[index + 1])
+                if following.lower() == "clockwise":  # "counter clockwise" -> "clockwise"
+                    tokens.append(f"{_with_case('clockwise', following)}/{following_pos}")
+                    index += 2
+                    continue
+            tokens.append(f"{_MIRROR_TEXT_RE.sub(lambda m: _mirror_word(m.group(0)), word)}/{pos}")
+            index += 1
         return Caption(text, tuple(tokens), self.start_s, self.end_s)
 
     def to_line(self) -> str:

@@ -4,17 +4,17 @@
 
 * `size` procedural single-action motions `sp_000000`, ... (families from `procedural.families()`,
   chosen by a fixed weighted cycle; motion i from `np.random.default_rng([seed, i])`: a fresh
-  `Body.sample(rng)`, then the family generator with the same rng; captions from
-  `default_rng([seed, i, 1])`). Splits `train`/`val`/`test` (80/10/10, stratified per family, a
-  pure function of the index).
+  `Body.sample(rng)`, then the family generator with the same rng; `caps.CAPTIONS_PER_MOTION` (6)
+  captions from `default_rng([seed, i, 1])`). Splits `train`/`val`/`test` (80/10/10, stratified per
+  family, a pure function of the index).
 * the DeepMimic clips of pybullet (optional extra: skipped with a printed note if pybullet is
   missing), each with its left-right mirror ("M_" prefix) and random crops of the longer clips, in
   their own split `deepmimic`.
 * `transitions` procedural sequences `tr_000` ... chaining 2 or 3 different actions of one body
   (`chain` + `realize`; a "sit" that starts seated only first, one that ends seated only last), in
-  their own split `transitions`; each text file holds 3 whole-sequence captions and one line per
-  segment with its time range; `transitions.json` lists per ID the segments'
-  family, params, captions and frame ranges [start, end) in the stored (feature) frames.
+  their own split `transitions`; each text file holds `caps.CAPTIONS_PER_MOTION` (6) whole-sequence
+  captions and one line per segment with its time range; `transitions.json` lists per ID the
+  segments' family, params, captions and frame ranges [start, end) in the stored (feature) frames.
 
 `all` lists every motion. Mean/Std are over the single-action motions (train, val, test, deepmimic).
 `metadata.json` records the source, family and params of every motion. new_joints holds the joints
@@ -130,7 +130,7 @@ class GeneratedSequence:
     motion_id: str
     joints: np.ndarray
     captions: list
-    segments: list  # dicts: family, params, captions (3), start, end (feature frames, end exclusive)
+    segments: list  # dicts: family, params, captions (6), start, end (feature frames, end exclusive)
     blends: list  # [start, end) of each blended junction
 
 
