@@ -34,6 +34,7 @@ from t2lm_jax.files import staged_folder
 from t2lm_jax.models.bundle import T2LMModel, load_model
 from t2lm_jax.motion.representation import features_to_joints
 from t2lm_jax.sampling import LONG_TERM_METHODS, SamplingConfig, junction_frames, long_term_decode, sample_codes
+from t2lm_jax.text.features import text_features
 
 METHODS = LONG_TERM_METHODS
 FPS = 20
@@ -172,9 +173,9 @@ def generate(model: T2LMModel, prompts: Sequence[Prompt], seed: int = 0, method:
         raise T2LMError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     frames = rounded_frames(model, prompts)
     backbone = backbone or _text_backbone(model.text_backbone)
-    text_emb = np.asarray(backbone.embed([prompt.text.strip() for prompt in prompts]), np.float32)
+    text = text_features(backbone, [prompt.text.strip() for prompt in prompts], model.text2code.text_tokens)
     steps = np.array([f // model.frames_per_code for f in frames], np.int32)
-    codes = np.asarray(sample_codes(model.text2code, model.text2code_params, text_emb, steps,
+    codes = np.asarray(sample_codes(model.text2code, model.text2code_params, text, steps,
                                     jax.random.PRNGKey(seed), sampling))
     code_segments = [codes[i, :steps[i]] for i in range(len(prompts))]
     normalized, spans = long_term_decode(model.vqvae, model.vqvae_params, model.vqvae_extra, code_segments, method,

@@ -31,6 +31,7 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models.text2code import Text2CodeConfig, condition, h2_step, init_h2_cache
+from t2lm_jax.text.features import TextFeatures
 from t2lm_jax.models.vqvae import VQVAE, Conv1D, decoder_receptive_field
 
 Segments = list[tuple[int, int]]
@@ -430,7 +431,8 @@ def _sample_jit(cfg: Text2CodeConfig, params, text_emb, lengths, rng, sampling: 
 
 def sample_codes(cfg: Text2CodeConfig, params, text_emb: jax.Array, lengths, rng: jax.Array,
                  sampling: SamplingConfig = SamplingConfig(), num_steps: int | None = None) -> jax.Array:
-    """Samples codes int32 [B, T, K] for text_emb [B, text_dim] and lengths [B] (code steps Tz_i, concrete
+    """Samples codes int32 [B, T, K] for text_emb (the embeddings [B, text_dim], or `TextFeatures` with the token
+    states for a model with text_tokens > 0) and lengths [B] (code steps Tz_i, concrete
     ints in 1..max_code_len); steps t >= Tz_i are 0.
 
     One jitted computation (cfg, sampling and T static): H1 once (`condition`), then H2 position by position
@@ -445,15 +447,26 @@ def sample_codes(cfg: Text2CodeConfig, params, text_emb: jax.Array, lengths, rng
                         f"{lengths_np.shape}")
     if lengths_np.size == 0 or lengths_np.min() < 1 or lengths_np.max() > cfg.max_code_len:
         raise T2LMError(f"sample_codes: lengths must lie in 1..{cfg.max_code_len}, got {lengths_np.tolist()}")
-    if np.shape(text_emb) != (len(lengths_np), cfg.text_dim):
-        raise T2LMError(f"sample_codes: text_emb must have shape [{len(lengths_np)}, {cfg.text_dim}], got "
-                        f"{np.shape(text_emb)}")
+    text = text_emb if isinstance(text_emb, TextFeatures) else TextFeatures(text_emb)
+    if np.shape(text.embedding) != (len(lengths_np), cfg.text_dim):
+        raise T2LMError(f"sample_codes: text embeddings must have shape [{len(lengths_np)}, {cfg.text_dim}], got "
+                        f"{np.shape(text.embedding)}")
+    if cfg.text_tokens:
+        expected = (len(lengths_np), cfg.text_tokens, cfg.token_width)
+        if text.tokens is None or np.shape(text.tokens) != expected or np.shape(text.token_mask) != expected[:2]:
+            raise T2LMError(f"sample_codes: this model attends to token states [{expected[0]}, {expected[1]}, "
+                            f"{expected[2]}] with a [{expected[0]}, {expected[1]}] mask (TextFeatures.tokens / "
+                            f"token_mask), got {None if text.tokens is None else np.shape(text.tokens)}")
+        text = TextFeatures(jnp.asarray(text.embedding, jnp.float32), jnp.asarray(text.tokens, jnp.float32),
+                            jnp.asarray(text.token_mask, bool))
+    else:
+        text = TextFeatures(jnp.asarray(text.embedding, jnp.float32))
     if num_steps is None:
         num_steps = code_bucket(cfg, lengths_np.max())
     if not lengths_np.max() <= num_steps <= cfg.max_code_len:
         raise T2LMError(f"sample_codes: num_steps={num_steps} must lie in max(lengths)={lengths_np.max()}.."
                         f"{cfg.max_code_len}")
-    return _sample_jit(cfg, params, jnp.asarray(text_emb, jnp.float32), jnp.asarray(lengths_np, jnp.int32),
+    return _sample_jit(cfg, params, text, jnp.asarray(lengths_np, jnp.int32),
                        rng, sampling, int(num_steps))
 
 

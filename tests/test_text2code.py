@@ -2,6 +2,7 @@
 cached decoding (scan, prefill, per-row positions) against teacher forcing, input corruption, the loss against
 numpy, the paper parameter count and a short optax run on a synthetic task."""
 
+import dataclasses
 import functools
 
 import jax
@@ -27,6 +28,8 @@ from t2lm_jax.models.text2code import (
     tiny_text2code_config,
 )
 from t2lm_jax.models.transformer import Transformer, count_params, tiny_transformer_config
+from t2lm_jax.sampling import SamplingConfig, _scan_logits, code_bucket, sample_codes
+from t2lm_jax.text.features import TextFeatures, fixed_length_tokens, pad_rows, select_rows
 
 TOL = 1e-5
 CFG = tiny_text2code_config(dropout=0.0, h1=tiny_transformer_config(causal=False, dropout=0.0, max_len=14),
@@ -325,3 +328,124 @@ def test_few_optax_steps_lower_the_loss():
     print(f"synthetic loss {losses[0]:.3f} -> {losses[-1]:.3f}, accuracy {float(metrics['accuracy']):.2f}")
     assert losses[0] > np.log(cfg.codebook_size) - 0.3
     assert losses[-1] < 0.5 * losses[0]
+
+
+# ----------------------------------------------------------------------------- token states attended by H1
+
+TOKENS = 5
+TOKEN_CFG = tiny_text2code_config(
+    dropout=0.0, text_tokens=TOKENS, token_dim=20,
+    h1=tiny_transformer_config(causal=False, dropout=0.0, max_len=TOKENS + 2 + 12),
+    h2=tiny_transformer_config(causal=True, dropout=0.0, max_len=12))
+
+
+@functools.lru_cache(maxsize=None)
+def _token_params(seed=0):
+    shapes = jax.eval_shape(lambda rng: init_text2code(TOKEN_CFG, rng), jax.random.PRNGKey(0))["params"]
+    return _scramble(shapes, seed + 200)
+
+
+def _token_text(seed, counts):
+    """TextFeatures for len(counts) sentences with counts[i] real tokens (padding rows hold random junk)."""
+    rng = np.random.default_rng(seed)
+    batch = len(counts)
+    mask = np.arange(TOKENS)[None, :] < np.asarray(counts)[:, None]
+    return TextFeatures(jnp.asarray(rng.standard_normal((batch, TOKEN_CFG.text_dim)), jnp.float32),
+                        jnp.asarray(rng.standard_normal((batch, TOKENS, 20)), jnp.float32), jnp.asarray(mask))
+
+
+def _np_layer_norm(x, scale, bias, eps=1e-6):
+    x = np.asarray(x, np.float64)
+    mean = x.mean(-1, keepdims=True)
+    var = ((x - mean) ** 2).mean(-1, keepdims=True)
+    return (x - mean) / np.sqrt(var + eps) * np.asarray(scale) + np.asarray(bias)
+
+
+def test_h1_with_token_states_matches_the_constructed_sequence():
+    params = _token_params()
+    text = _token_text(11, [5, 2, 3])
+    lengths = jnp.asarray([4, 12, 7], jnp.int32)
+    norm = _np_layer_norm(text.tokens, params["token_norm"]["scale"], params["token_norm"]["bias"])
+    tokens = norm @ np.asarray(params["token_proj"]["kernel"]) + np.asarray(params["token_proj"]["bias"])
+    tokens = tokens + np.asarray(params["token_pe"])
+    text_token = np.asarray(text.embedding) @ np.asarray(params["text_proj"]["kernel"]) + np.asarray(
+        params["text_proj"]["bias"])
+    length_token = np.asarray(params["length_embedding"])[np.asarray(lengths) - 1]
+    positions = np.broadcast_to(np.asarray(params["pe1"]), (3, T_MAX, TOKEN_CFG.width))
+    sequence = np.concatenate([tokens, text_token[:, None], length_token[:, None], positions], axis=1)
+    mask = np.concatenate([np.asarray(text.token_mask), np.ones((3, 2), bool),
+                           np.arange(T_MAX)[None] < np.asarray(lengths)[:, None]], axis=1)
+    outputs = Transformer(TOKEN_CFG.h1).apply({"params": params["h1"]}, jnp.asarray(sequence, jnp.float32),
+                                              jnp.asarray(mask))
+    cond, cond_mask = condition(TOKEN_CFG, params, text, lengths)
+    diff = _max_diff(jnp.where(cond_mask[..., None], outputs[:, TOKENS + 2:], 0.0), cond)
+    print(f"H1 with {TOKENS} token states vs Transformer on the constructed sequence: max diff {diff:.2e}")
+    assert diff < 1e-4
+
+
+def test_padding_tokens_are_ignored_and_real_tokens_matter():
+    params = _token_params()
+    text = _token_text(12, [2, 4])
+    lengths = jnp.asarray([9, 6], jnp.int32)
+    cond, mask = condition(TOKEN_CFG, params, text, lengths)
+    junk = text.tokens.at[:, 4:].set(100.0).at[0, 2:].set(-7.0)  # only padding positions change
+    cond_junk, _ = condition(TOKEN_CFG, params, text._replace(tokens=junk), lengths)
+    assert _max_diff(cond, cond_junk) < 1e-5
+    changed = text.tokens.at[1, 1].add(jnp.linspace(-1.0, 1.0, 20))  # a real token (not a shift: LayerNorm)
+    cond_changed, _ = condition(TOKEN_CFG, params, text._replace(tokens=changed), lengths)
+    assert _max_diff(cond_changed[1][mask[1]], cond[1][mask[1]]) > 1e-3
+    assert _max_diff(cond_changed[0], cond[0]) < 1e-5  # rows stay independent
+
+
+def test_sampler_scan_with_token_states_equals_teacher_forcing():
+    params = _token_params()
+    text = _token_text(13, [5, 1, 3])
+    rng = np.random.default_rng(14)
+    lengths = jnp.asarray([12, 3, 8], jnp.int32)
+    codes = jnp.asarray(rng.integers(0, TOKEN_CFG.codebook_size, (3, T_MAX, 2)), jnp.int32)
+    forced = Text2Code(TOKEN_CFG).apply({"params": params}, text, lengths, codes)
+    stepped = _scan_logits(TOKEN_CFG, params, text, lengths, codes)
+    mask = np.asarray(step_mask(lengths, T_MAX))
+    diff = _max_diff(np.asarray(stepped)[mask], np.asarray(forced)[mask])
+    print(f"token model: scan + cache vs teacher forcing: max diff {diff:.2e}")
+    assert diff < TOL
+    sampled = sample_codes(TOKEN_CFG, params, text, np.array([12, 3, 8]), jax.random.PRNGKey(0),
+                           SamplingConfig(method="greedy"))
+    assert sampled.shape == (3, code_bucket(TOKEN_CFG, 12), 2)
+
+
+def test_token_config_errors():
+    with pytest.raises(T2LMError, match="h1.max_len"):
+        tiny_text2code_config(text_tokens=8)  # 8 + 2 + 12 positions do not fit h1.max_len 14
+    with pytest.raises(T2LMError, match="text_tokens"):
+        tiny_text2code_config(text_tokens=-1)
+    params = _token_params()
+    with pytest.raises(T2LMError, match="token states"):
+        condition(TOKEN_CFG, params, jnp.zeros((1, TOKEN_CFG.text_dim)), jnp.ones((1,), jnp.int32))
+    with pytest.raises(T2LMError, match="token states"):
+        sample_codes(TOKEN_CFG, params, np.zeros((1, TOKEN_CFG.text_dim), np.float32), np.array([3]),
+                     jax.random.PRNGKey(0))
+    assert TOKEN_CFG.token_width == 20 and tiny_text2code_config().token_width == tiny_text2code_config().text_dim
+    round_trip = Text2CodeConfig.from_mapping(dataclasses.asdict(TOKEN_CFG))
+    assert round_trip == TOKEN_CFG
+
+
+def test_fixed_length_tokens_against_numpy():
+    rng = np.random.default_rng(15)
+    counts = np.array([3, 7, 1, 5])
+    hidden = rng.standard_normal((4, 7, 6)).astype(np.float32)
+    mask = (np.arange(7)[None] < counts[:, None]).astype(np.int32)
+    for length in (4, 7, 10):
+        states, kept = fixed_length_tokens(hidden * mask[..., None], mask, length)
+        expected = np.zeros((4, length, 6), np.float32)
+        expected_mask = np.zeros((4, length), bool)
+        for row, count in enumerate(counts):
+            keep = min(count, length)
+            expected[row, :keep] = hidden[row, :keep]
+            expected_mask[row, :keep] = True
+        np.testing.assert_array_equal(states, expected)
+        np.testing.assert_array_equal(kept, expected_mask)
+    features = TextFeatures(np.arange(4.0)[:, None], states, kept)
+    padded = pad_rows(select_rows(features, np.array([2, 0])), 4)
+    np.testing.assert_array_equal(padded.embedding[:, 0], [2.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(padded.tokens[3], states[0])

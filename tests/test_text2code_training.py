@@ -18,6 +18,7 @@ from t2lm_jax.generate import Prompt, generate, parse_prompts_file, rounded_fram
 from t2lm_jax.models.bundle import load_model
 from t2lm_jax.motion.representation import mirror_features
 from t2lm_jax.sampling import SamplingConfig
+from t2lm_jax.text.select import load_text_backbone
 from t2lm_jax.train.checkpoint import read_checkpoint
 from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train import text2code as stage
@@ -25,6 +26,7 @@ from t2lm_jax.train.vqvae import train_and_evaluate as train_vqvae
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_FRAMES = 64  # few distinct window lengths: few encoder compilations
+TEXT_TOKENS = 12  # the text-to-code model attends to this many MiniLM token states (the demo model's design)
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +52,7 @@ def runs(tmp_path_factory):
     config.data.val_items = 32
     config.codes.offsets = (0, 2)
     config.text.cache_dir = str(base / "text_cache")
+    config.text.tokens = TEXT_TOKENS
     config.train.update(total_steps=60, log_every=10, eval_every=30, checkpoint_every=30, progress=False)
     t2m = base / "t2m"
     stage.train_and_evaluate(config, t2m)
@@ -106,11 +109,23 @@ def test_code_set_is_reused_and_batches_are_pure_functions_of_seed_and_step(runs
     assert code_set.meta["offsets"] == [0, 2] and code_set.meta["mirror"] is True
     assert code_set.text_emb.shape == (len(code_set.texts), 384)
     np.testing.assert_allclose(np.linalg.norm(code_set.text_emb, axis=1), 1.0, atol=1e-5)  # MiniLM is L2-normed
+    # Token states: MiniLM's last hidden layer of each caption, first TEXT_TOKENS tokens, stored as float16.
+    assert code_set.token_states.shape == (len(code_set.texts), TEXT_TOKENS, 384)
+    assert code_set.token_states.dtype == np.float16 and code_set.meta["text_tokens"] == TEXT_TOKENS
+    backbone = load_text_backbone("minilm", use_cache=False)
+    sample = [0, len(code_set.texts) // 2, len(code_set.texts) - 1]
+    direct = backbone.encode_tokens([code_set.texts[i] for i in sample])
+    width = min(TEXT_TOKENS, direct.hidden_states.shape[1])
+    np.testing.assert_array_equal(code_set.token_mask[sample][:, :width], direct.attention_mask[:, :width] > 0)
+    np.testing.assert_allclose(code_set.token_states[sample][:, :width].astype(np.float32),
+                               direct.hidden_states[:, :width], atol=2e-3, rtol=2e-3)
+    assert code_set.token_mask[:, 0].all() and not code_set.token_states[~code_set.token_mask].any()
     first = stage._train_batch(code_set, 0, 8, 3)
     again = stage._train_batch(code_set, 0, 8, 3)
     other = stage._train_batch(code_set, 0, 8, 4)
-    for key in first:
-        np.testing.assert_array_equal(first[key], again[key])
+    for leaf, leaf_again in zip(jax.tree_util.tree_leaves(first), jax.tree_util.tree_leaves(again)):
+        np.testing.assert_array_equal(leaf, leaf_again)
+    assert first["text"].tokens.shape == (8, TEXT_TOKENS, 384) and first["text"].token_mask.dtype == bool
     assert not np.array_equal(first["codes"], other["codes"])
     assert first["codes"].shape == (8, MAX_FRAMES // 4, 2) and first["codes"].dtype == np.int32
     # Resuming: the stored codes are reused (same sources), training continues from step 60.
@@ -142,6 +157,7 @@ def test_export_round_trips_the_checkpoint_arrays(runs, model_dir):
                                   np.asarray(run.vqvae.codebooks(run.params, run.extra)))
     np.testing.assert_array_equal(model.mean, run.mean)
     assert model.text2code.max_code_len == MAX_FRAMES // 4
+    assert model.text2code.text_tokens == TEXT_TOKENS and model.text2code.token_width == 384
     assert model.min_frames == 40 and model.max_frames == MAX_FRAMES
     with pytest.raises(T2LMError, match="exists and is not empty"):
         stage.export_model(runs["t2m"], model_dir)

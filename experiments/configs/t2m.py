@@ -34,6 +34,9 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.text = ml_collections.ConfigDict()
     config.text.backbone = "minilm"  # or "clip:/path/to/clip-vit-base-patch32" (see t2lm_jax.text.select)
     config.text.cache_dir = ""  # default: t2lm_jax.text.default_cache_dir()
+    # Token states of the backbone that H1 attends to besides the pooled embedding (0: the paper's design,
+    # the pooled embedding only). Sentences longer than this many tokens are truncated.
+    config.text.tokens = 0
 
     config.model = ml_collections.ConfigDict()
     config.model.width = 512

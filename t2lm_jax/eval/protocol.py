@@ -36,6 +36,7 @@ from t2lm_jax.eval import metrics as m
 from t2lm_jax.models.bundle import T2LMModel
 from t2lm_jax.motion.representation import features_to_joints
 from t2lm_jax.sampling import SamplingConfig, concat_decode, junction_frames, long_term_decode, sample_codes
+from t2lm_jax.text.features import pad_rows, select_rows, text_features
 
 DEFAULT_METHODS = ("concat", "independent", "blend")  # compared by default (transition needs its own VQ-VAE)
 
@@ -72,7 +73,7 @@ class BatchGenerator:
         """Codes [frames_i / l, K] per sentence; batch b uses PRNGKey fold_in(seed key, b)."""
         model = self.model
         frames = self.clamp_frames(frames)
-        emb = np.asarray(self.backbone.embed(list(texts)), np.float32)
+        text = text_features(self.backbone, list(texts), model.text2code.text_tokens)
         base = jax.random.PRNGKey(0)
         for value in np.atleast_1d(seed):
             base = jax.random.fold_in(base, int(value))
@@ -81,9 +82,9 @@ class BatchGenerator:
             part = slice(start, start + self.batch_size)
             steps = (frames[part] // model.frames_per_code).astype(np.int32)
             rows = len(steps)
-            padded_emb = np.concatenate([emb[part], np.repeat(emb[part][-1:], self.batch_size - rows, 0)])
+            padded_text = pad_rows(select_rows(text, np.arange(len(texts))[part]), self.batch_size)
             padded_steps = np.concatenate([steps, np.repeat(steps[-1:], self.batch_size - rows)])
-            codes = np.asarray(sample_codes(model.text2code, model.text2code_params, padded_emb, padded_steps,
+            codes = np.asarray(sample_codes(model.text2code, model.text2code_params, padded_text, padded_steps,
                                             jax.random.fold_in(base, batch), self.sampling,
                                             num_steps=model.text2code.max_code_len))
             out.extend(codes[i, :steps[i]] for i in range(rows))

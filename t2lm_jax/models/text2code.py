@@ -4,18 +4,25 @@ H1 (bidirectional): the sequence [Dense(text embedding), length embedding(Tz), P
 padding mask (PE1 positions t >= Tz are padding) runs through a Transformer; the first two outputs are dropped,
 leaving Tz conditioning vectors cond [B, T, W] (rows t >= Tz are zeros and masked).
 
+With `text_tokens = L > 0` the sequence starts with the first L token states of the frozen text backbone
+(LayerNorm → Dense → + a learned position per token; padding tokens masked) before the pooled embedding:
+[tokens_0 .. tokens_{L-1}, Dense(text embedding), length, PE1...], and the first L + 2 outputs are dropped.
+A pooled sentence embedding puts "waves the left hand" and "waves the right hand" at cosine 0.98; the token
+states of "left" and "right" differ outright, and H1 attends to them. L = 0 is the paper's design.
+
 H2 (causal): the input of code step t is Dense(concat(cond_t, e_t)) + PE2_t, where e_0 is a learned start vector
 and e_t (t > 0) is the SUM of the K book embeddings of the codes of step t-1 (one table per book). K output heads
 give logits [B, T, K, C]; the logits of step t predict codes[:, t].
 
-Shapes: text_emb [B, text_dim] float, lengths [B] int (Tz, code steps, 1..max_code_len), codes [B, T, K] int32
+Shapes: text (a `TextFeatures`: embedding [B, text_dim], tokens [B, L, token_dim], token_mask [B, L] bool; or
+just the embedding array when text_tokens = 0), lengths [B] int (Tz, code steps, 1..max_code_len), codes [B, T, K] int32
 with T <= max_code_len, step masks [B, T] bool (True = real step t < Tz). "prev_codes" of step t are the codes of
 step t-1 (`shift_codes`); at position 0 they are ignored and the start vector is used instead.
 
 Training: corrupt the H2 inputs with `corrupt_codes`, keep the clean codes as targets:
 
     inputs = corrupt_codes(codes, rng, prob, config.codebook_size, mask)
-    logits = model.apply(params, text_emb, lengths, inputs, deterministic=False, rngs={"dropout": key})
+    logits = model.apply(params, text, lengths, inputs, deterministic=False, rngs={"dropout": key})
     loss, metrics = text2code_loss(logits, codes, mask)
 
 Sampling: `condition` once, then `h2_step` per position with an explicit KV cache (`init_h2_cache`), or
@@ -43,13 +50,17 @@ from t2lm_jax.models.transformer import (
     paper_transformer_config,
     tiny_transformer_config,
 )
+from t2lm_jax.text.features import TextFeatures
 
 __all__ = [
     "Text2Code",
     "Text2CodeConfig",
+    "TextFeatures",
     "paper_text2code_config",
     "tiny_text2code_config",
     "init_text2code",
+    "as_text_features",
+    "dummy_text",
     "step_mask",
     "shift_codes",
     "condition",
@@ -71,7 +82,9 @@ class Text2CodeConfig:
     num_books: K codebooks; codebook_size: C entries each. max_code_len: the largest Tz (196 frames / 4 = 49);
     sizes the length table and PE1/PE2. h1: bidirectional TransformerConfig (causal=False). h2: causal
     TransformerConfig (causal=True), its max_len is the default KV-cache length. dropout: rate on the H1 and H2
-    input sequences (the transformers have their own rate).
+    input sequences (the transformers have their own rate). text_tokens: L, how many token states of the
+    frozen backbone H1 attends to (0: the pooled embedding only, the paper's design); token_dim: their size
+    (0: text_dim). With L > 0, h1.max_len must hold L + 2 + max_code_len positions.
     """
 
     text_dim: int = 384
@@ -82,6 +95,18 @@ class Text2CodeConfig:
     h1: TransformerConfig = TransformerConfig(causal=False, max_len=51)
     h2: TransformerConfig = TransformerConfig(causal=True, max_len=49)
     dropout: float = 0.1
+    text_tokens: int = 0
+    token_dim: int = 0
+
+    @property
+    def token_width(self) -> int:
+        """Size of one token state (token_dim, or text_dim when token_dim is 0)."""
+        return self.token_dim or self.text_dim
+
+    @property
+    def h1_prefix(self) -> int:
+        """H1 positions before the first PE1 position: the token states, the text and the length tokens."""
+        return self.text_tokens + 2
 
     def __post_init__(self):
         for name in ("text_dim", "width", "num_books", "codebook_size", "max_code_len"):
@@ -103,6 +128,13 @@ class Text2CodeConfig:
                             f"max_code_len={self.max_code_len}")
         if not isinstance(self.dropout, (int, float)) or not 0.0 <= self.dropout < 1.0:
             raise T2LMError(f"text2code config: dropout must be in [0, 1), got {self.dropout!r}")
+        for name in ("text_tokens", "token_dim"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise T2LMError(f"text2code config: {name} must be an integer >= 0, got {value!r}")
+        if self.text_tokens and self.h1.max_len < self.h1_prefix + self.max_code_len:
+            raise T2LMError(f"text2code config: h1.max_len={self.h1.max_len} cannot hold {self.text_tokens} "
+                            f"text tokens + 2 + max_code_len={self.max_code_len} positions")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "Text2CodeConfig":
@@ -160,7 +192,8 @@ def _normal():
 class Text2Code(nn.Module):
     """H1 (text + length → Tz conditioning vectors) and causal H2 (conditioning + previous codes → logits).
 
-    Parameters: text_proj (Dense text_dim→W), length_embedding [max_code_len, W] (row Tz-1), pe1/pe2
+    Parameters: text_proj (Dense text_dim→W), with text_tokens > 0 token_norm (LayerNorm), token_proj (Dense
+    token_dim→W) and token_pe [text_tokens, W]; length_embedding [max_code_len, W] (row Tz-1), pe1/pe2
     [max_code_len, W], h1/h2 (Transformer), code_embedding [K, C, W], start [W], h2_in (Dense 2W→W),
     heads (kernel [W, K, C], bias [K, C]).
     """
@@ -171,6 +204,10 @@ class Text2Code(nn.Module):
         cfg = self.config
         dense = dict(param_dtype=jnp.float32, kernel_init=_normal(), bias_init=nn.initializers.zeros)
         self.text_proj = nn.Dense(cfg.width, **dense)
+        if cfg.text_tokens:
+            self.token_norm = nn.LayerNorm(param_dtype=jnp.float32)
+            self.token_proj = nn.Dense(cfg.width, **dense)
+            self.token_pe = self.param("token_pe", _normal(), (cfg.text_tokens, cfg.width))
         self.length_embedding = self.param("length_embedding", _normal(), (cfg.max_code_len, cfg.width))
         self.pe1 = self.param("pe1", _normal(), (cfg.max_code_len, cfg.width))
         self.h1 = Transformer(cfg.h1)
@@ -190,33 +227,39 @@ class Text2Code(nn.Module):
             raise T2LMError(f"text2code: {num_steps} code steps is outside 1..max_code_len="
                             f"{self.config.max_code_len}")
 
-    def h1_inputs(self, text_emb: jax.Array, lengths: jax.Array, num_steps: int):
-        """The H1 sequence [B, 2 + T, W] = [Dense(text_emb), length_embedding[Tz-1], pe1[0..T-1]] and its key
-        mask [B, 2 + T] (PE1 positions t >= Tz False)."""
+    def h1_inputs(self, text, lengths: jax.Array, num_steps: int):
+        """The H1 sequence [B, P + T, W] = [token states (text_tokens of them), Dense(embedding),
+        length_embedding[Tz-1], pe1[0..T-1]] and its key mask [B, P + T] (padding tokens and PE1 positions
+        t >= Tz False); P = h1_prefix."""
         cfg = self.config
         self._check_steps(num_steps)
-        chex.assert_shape(text_emb, (None, cfg.text_dim))
-        batch = text_emb.shape[0]
+        text = as_text_features(text, cfg)
+        batch = text.embedding.shape[0]
         lengths = jnp.asarray(lengths, jnp.int32)
         chex.assert_shape(lengths, (batch,))
-        text_token = self.text_proj(text_emb.astype(jnp.float32))
+        text_token = self.text_proj(jnp.asarray(text.embedding, jnp.float32))
         length_token = self.length_embedding[jnp.clip(lengths, 1, cfg.max_code_len) - 1]
         positions = jnp.broadcast_to(self.pe1[:num_steps], (batch, num_steps, cfg.width))
-        sequence = jnp.concatenate([text_token[:, None], length_token[:, None], positions], axis=1)
-        mask = jnp.concatenate([jnp.ones((batch, 2), bool), step_mask(lengths, num_steps)], axis=1)
-        return sequence, mask
+        parts = [text_token[:, None], length_token[:, None], positions]
+        masks = [jnp.ones((batch, 2), bool), step_mask(lengths, num_steps)]
+        if cfg.text_tokens:
+            tokens = self.token_proj(self.token_norm(jnp.asarray(text.tokens, jnp.float32))) + self.token_pe
+            parts.insert(0, tokens)
+            masks.insert(0, jnp.asarray(text.token_mask, bool))
+        return jnp.concatenate(parts, axis=1), jnp.concatenate(masks, axis=1)
 
-    def condition(self, text_emb: jax.Array, lengths: jax.Array, num_steps: int | None = None,
+    def condition(self, text, lengths: jax.Array, num_steps: int | None = None,
                   deterministic: bool = True) -> tuple[jax.Array, jax.Array]:
-        """H1: text_emb [B, text_dim], lengths [B] → (cond [B, T, W], mask [B, T]); T = num_steps (default
-        max_code_len). Rows t >= Tz are zeros."""
+        """H1: text (TextFeatures or embedding [B, text_dim]), lengths [B] → (cond [B, T, W], mask [B, T]);
+        T = num_steps (default max_code_len). Rows t >= Tz are zeros."""
         num_steps = self.config.max_code_len if num_steps is None else num_steps
-        sequence, mask = self.h1_inputs(text_emb, lengths, num_steps)
+        sequence, mask = self.h1_inputs(text, lengths, num_steps)
         sequence = self.input_dropout(sequence, deterministic=deterministic)
         outputs = self.h1(sequence, mask, deterministic=deterministic)
-        step_valid = mask[:, 2:]
-        cond = jnp.where(step_valid[..., None], outputs[:, 2:], 0.0)
-        chex.assert_shape(cond, (text_emb.shape[0], num_steps, self.config.width))
+        prefix = self.config.h1_prefix
+        step_valid = mask[:, prefix:]
+        cond = jnp.where(step_valid[..., None], outputs[:, prefix:], 0.0)
+        chex.assert_shape(cond, (sequence.shape[0], num_steps, self.config.width))
         return cond, step_valid
 
     # --- H2
@@ -241,7 +284,7 @@ class Text2Code(nn.Module):
     def _logits(self, hidden: jax.Array) -> jax.Array:
         return self.heads(hidden.astype(jnp.float32))
 
-    def __call__(self, text_emb: jax.Array, lengths: jax.Array, codes: jax.Array,
+    def __call__(self, text, lengths: jax.Array, codes: jax.Array,
                  deterministic: bool = True) -> jax.Array:
         """Teacher forcing: codes [B, T, K] (the H2 inputs; pass corrupted codes here when training) →
         logits [B, T, K, C]; logits of step t see codes of steps < t only. Padding steps t >= Tz are masked
@@ -250,7 +293,7 @@ class Text2Code(nn.Module):
         chex.assert_rank(codes, 3)
         batch, num_steps, _ = codes.shape
         chex.assert_shape(codes, (batch, num_steps, cfg.num_books))
-        cond, mask = self.condition(text_emb, lengths, num_steps, deterministic)
+        cond, mask = self.condition(text, lengths, num_steps, deterministic)
         prev_codes = jnp.where(mask[..., None], codes, 0)  # junk in padding steps never reaches the model
         inputs = self.h2_inputs(cond, shift_codes(prev_codes), jnp.arange(num_steps)[None, :])
         inputs = self.input_dropout(inputs, deterministic=deterministic)
@@ -289,6 +332,31 @@ class Text2Code(nn.Module):
 
 # ----------------------------------------------------------------------------- functional wrappers
 
+def as_text_features(text, cfg: Text2CodeConfig) -> TextFeatures:
+    """`text` (a TextFeatures, or the embedding array alone for a model without token states) as
+    TextFeatures, with its shapes checked against the config."""
+    if not isinstance(text, TextFeatures):
+        text = TextFeatures(text)
+    chex.assert_shape(text.embedding, (None, cfg.text_dim))
+    if cfg.text_tokens:
+        if text.tokens is None or text.token_mask is None:
+            raise T2LMError(f"text2code: this model attends to {cfg.text_tokens} token states per sentence; "
+                            "pass TextFeatures with tokens and token_mask")
+        batch = text.embedding.shape[0]
+        chex.assert_shape(text.tokens, (batch, cfg.text_tokens, cfg.token_width))
+        chex.assert_shape(text.token_mask, (batch, cfg.text_tokens))
+    return text
+
+
+def dummy_text(cfg: Text2CodeConfig, batch: int) -> TextFeatures:
+    """Zero text features of the config's shapes (for init and shape inference); one real token per row."""
+    if not cfg.text_tokens:
+        return TextFeatures(jnp.zeros((batch, cfg.text_dim), jnp.float32))
+    mask = jnp.zeros((batch, cfg.text_tokens), bool).at[:, 0].set(True)
+    return TextFeatures(jnp.zeros((batch, cfg.text_dim), jnp.float32),
+                        jnp.zeros((batch, cfg.text_tokens, cfg.token_width), jnp.float32), mask)
+
+
 def _as_model(model: Text2Code | Text2CodeConfig) -> Text2Code:
     return model if isinstance(model, Text2Code) else Text2Code(model)
 
@@ -303,16 +371,15 @@ def init_text2code(model: Text2Code | Text2CodeConfig, rng: jax.Array, batch: in
     model = _as_model(model)
     cfg = model.config
     num_steps = cfg.max_code_len if num_steps is None else num_steps
-    text_emb = jnp.zeros((batch, cfg.text_dim), jnp.float32)
     lengths = jnp.full((batch,), num_steps, jnp.int32)
     codes = jnp.zeros((batch, num_steps, cfg.num_books), jnp.int32)
-    return model.init(rng, text_emb, lengths, codes)
+    return model.init(rng, dummy_text(cfg, batch), lengths, codes)
 
 
-def condition(model: Text2Code | Text2CodeConfig, params, text_emb: jax.Array, lengths: jax.Array,
+def condition(model: Text2Code | Text2CodeConfig, params, text, lengths: jax.Array,
               num_steps: int | None = None) -> tuple[jax.Array, jax.Array]:
     """`Text2Code.condition` (deterministic) as a pure function → (cond [B, T, W], mask [B, T])."""
-    return _as_model(model).apply(_as_variables(params), text_emb, lengths, num_steps,
+    return _as_model(model).apply(_as_variables(params), text, lengths, num_steps,
                                   method=Text2Code.condition)
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import io
 import json
 import logging
 import os
@@ -48,6 +47,7 @@ from t2lm_jax.models.text2code import (
 )
 from t2lm_jax.models.transformer import TransformerConfig
 from t2lm_jax.models.vqvae import VQVAE
+from t2lm_jax.text.features import TextFeatures, text_features
 from t2lm_jax.text.select import load_text_backbone
 from t2lm_jax.train.checkpoint import read_checkpoint, read_run_config
 from t2lm_jax.train.loop import LoopConfig, run_training
@@ -102,7 +102,9 @@ class CodeSet:
 
     codes int16 [V, S, K] (steps >= lengths[v] are 0), lengths int32 [V] (code steps), item_variant /
     item_text int32 [N] (item n = window item_variant[n] described by texts[item_text[n]]), texts (unique
-    caption strings), text_emb float32 [len(texts), text_dim], meta (what the codes were made from).
+    caption strings), text_emb float32 [len(texts), text_dim], meta (what the codes were made from); for a
+    model that attends to token states, token_states float16 [len(texts), L, token_dim] and token_mask bool
+    [len(texts), L] (None otherwise).
     """
 
     codes: np.ndarray
@@ -112,6 +114,12 @@ class CodeSet:
     texts: list[str]
     text_emb: np.ndarray
     meta: dict
+    token_states: np.ndarray | None = None
+    token_mask: np.ndarray | None = None
+
+    @property
+    def text_tokens(self) -> int:
+        return 0 if self.token_states is None else int(self.token_states.shape[1])
 
     def __len__(self) -> int:
         return len(self.item_variant)
@@ -123,28 +131,34 @@ class CodeSet:
         return int(self.lengths.min()) * frames, int(self.lengths.max()) * frames
 
     def batch(self, items: np.ndarray) -> dict:
-        """{"codes" int32 [B, S, K], "lengths" int32 [B], "text_emb" float32 [B, text_dim]} of item indices."""
+        """{"codes" int32 [B, S, K], "lengths" int32 [B], "text": TextFeatures (embedding float32 [B, text_dim];
+        tokens float32 [B, L, token_dim] and token_mask [B, L] when the set has token states)} of item indices."""
         variants = self.item_variant[items]
-        return {
-            "codes": self.codes[variants].astype(np.int32),
-            "lengths": self.lengths[variants],
-            "text_emb": self.text_emb[self.item_text[items]],
-        }
+        rows = self.item_text[items]
+        if self.token_states is None:
+            text = TextFeatures(self.text_emb[rows])
+        else:
+            text = TextFeatures(self.text_emb[rows], self.token_states[rows].astype(np.float32),
+                                self.token_mask[rows])
+        return {"codes": self.codes[variants].astype(np.int32), "lengths": self.lengths[variants], "text": text}
 
     def save(self, path: Path) -> None:
-        buffer = io.BytesIO()
-        np.savez(buffer, codes=self.codes, lengths=self.lengths, item_variant=self.item_variant,
-                 item_text=self.item_text, texts=np.array(self.texts, dtype=str), text_emb=self.text_emb,
-                 meta=np.array(json.dumps(self.meta, sort_keys=True)))
+        tokens = {} if self.token_states is None else {"token_states": self.token_states,
+                                                         "token_mask": self.token_mask}
         tmp = path.with_name(path.name + ".tmp")
-        tmp.write_bytes(buffer.getvalue())
+        with open(tmp, "wb") as handle:
+            np.savez(handle, codes=self.codes, lengths=self.lengths, item_variant=self.item_variant,
+                     item_text=self.item_text, texts=np.array(self.texts, dtype=str), text_emb=self.text_emb,
+                     meta=np.array(json.dumps(self.meta, sort_keys=True)), **tokens)
         os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: Path) -> "CodeSet":
         with np.load(path, allow_pickle=False) as data:
+            tokens = (data["token_states"], data["token_mask"]) if "token_states" in data.files else (None, None)
             return cls(data["codes"], data["lengths"], data["item_variant"], data["item_text"],
-                       [str(text) for text in data["texts"]], data["text_emb"], json.loads(str(data["meta"])))
+                       [str(text) for text in data["texts"]], data["text_emb"], json.loads(str(data["meta"])),
+                       *tokens)
 
 
 def _windows(length: int, offsets: Sequence[int], frames_per_code: int, max_frames: int):
@@ -202,22 +216,30 @@ def encode_dataset(run: VQVAERun, dataset: HumanML3DDataset, offsets: Sequence[i
 
 
 def build_code_set(run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets: Sequence[int], mirror: bool,
-                   max_frames: int, progress: bool = True) -> CodeSet:
-    """Encodes `dataset` (see `encode_dataset`) and embeds its captions with `backbone`."""
+                   max_frames: int, progress: bool = True, text_tokens: int = 0) -> CodeSet:
+    """Encodes `dataset` (see `encode_dataset`) and embeds its captions with `backbone` (and keeps the first
+    `text_tokens` token states of each, float16, when text_tokens > 0)."""
     codes, lengths, captions = encode_dataset(run, dataset, offsets, mirror, max_frames, progress)
     texts = list(dict.fromkeys(text for texts in captions for text in texts))
     position = {text: row for row, text in enumerate(texts)}
     item_variant = np.array([v for v, texts_v in enumerate(captions) for _ in texts_v], np.int32)
     item_text = np.array([position[text] for texts_v in captions for text in texts_v], np.int32)
     logger.info("embedding %d captions with %s", len(texts), backbone.name)
-    text_emb = np.asarray(backbone.embed(texts), np.float32)
-    meta = code_set_meta(run, dataset, backbone, offsets, mirror, max_frames)
-    return CodeSet(codes, lengths, item_variant, item_text, texts, text_emb, meta)
+    features = text_features(backbone, texts, text_tokens)
+    meta = code_set_meta(run, dataset, backbone, offsets, mirror, max_frames, text_tokens)
+    tokens = (None, None) if features.tokens is None else (features.tokens.astype(np.float16), features.token_mask)
+    return CodeSet(codes, lengths, item_variant, item_text, texts, features.embedding, meta, *tokens)
 
 
-def code_set_meta(run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets, mirror, max_frames) -> dict:
-    """What a code set depends on; a stored set is reused only when this matches exactly."""
+def code_set_meta(run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets, mirror, max_frames,
+                  text_tokens: int = 0) -> dict:
+    """What a code set depends on (the captions' text included); a stored set is reused only when this matches
+    exactly."""
     split_file = Path(dataset.root) / f"{dataset.split}.txt"
+    captions = hashlib.sha256()
+    for entry in dataset.entries:
+        for caption in entry.captions:
+            captions.update(caption.caption.encode("utf-8") + b"\n")
     return {
         "format": CODES_FORMAT,
         "vqvae_workdir": run.workdir,
@@ -231,20 +253,22 @@ def code_set_meta(run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets, m
         "frames_per_code": run.vqvae.model.frames_per_code,
         "text_backbone": backbone.name,
         "text_weights_sha256": backbone.weights_hash,
+        "captions_sha256": captions.hexdigest(),
+        "text_tokens": int(text_tokens),
     }
 
 
 def cached_code_set(path: Path, run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets, mirror,
-                    max_frames: int, progress: bool = True) -> CodeSet:
+                    max_frames: int, progress: bool = True, text_tokens: int = 0) -> CodeSet:
     """The code set stored at `path` when it was made from the same sources; otherwise builds and stores it."""
-    meta = code_set_meta(run, dataset, backbone, offsets, mirror, max_frames)
+    meta = code_set_meta(run, dataset, backbone, offsets, mirror, max_frames, text_tokens)
     if path.is_file():
         stored = CodeSet.load(path)
         if stored.meta == meta:
             logger.info("reusing %s (%d windows, %d items)", path, len(stored.lengths), len(stored))
             return stored
         logger.info("%s was made from other sources; recomputing it", path)
-    code_set = build_code_set(run, dataset, backbone, offsets, mirror, max_frames, progress)
+    code_set = build_code_set(run, dataset, backbone, offsets, mirror, max_frames, progress, text_tokens)
     path.parent.mkdir(parents=True, exist_ok=True)
     code_set.save(path)
     return code_set
@@ -254,11 +278,21 @@ def cached_code_set(path: Path, run: VQVAERun, dataset: HumanML3DDataset, backbo
 # model, loss, validation
 
 
-def text2code_config_from(config, vqvae: VQVAE, text_dim: int) -> Text2CodeConfig:
+def text_tokens_of(config) -> int:
+    """config.text.tokens: how many token states H1 attends to (0, the paper's design, for configs written
+    before the field existed)."""
+    tokens = config.text.get("tokens", 0) if hasattr(config.text, "get") else getattr(config.text, "tokens", 0)
+    if isinstance(tokens, bool) or not isinstance(tokens, int) or tokens < 0:
+        raise T2LMError(f"--config.text.tokens must be an integer >= 0, got {tokens!r}")
+    return tokens
+
+
+def text2code_config_from(config, vqvae: VQVAE, text_dim: int, token_dim: int = 0) -> Text2CodeConfig:
     """The Text2CodeConfig of `config.model`; books, codebook size and code length follow the VQ-VAE and
-    config.data.max_frames, text_dim the backbone."""
+    config.data.max_frames, text_dim (and token_dim) the backbone, text_tokens config.text.tokens."""
     model = config.model
     max_code_len = config.data.max_frames // vqvae.model.frames_per_code
+    text_tokens = text_tokens_of(config)
 
     def stack(num_layers: int, causal: bool, max_len: int) -> TransformerConfig:
         return TransformerConfig(width=model.width, num_layers=num_layers, num_heads=model.num_heads,
@@ -266,8 +300,9 @@ def text2code_config_from(config, vqvae: VQVAE, text_dim: int) -> Text2CodeConfi
 
     return Text2CodeConfig(text_dim=int(text_dim), width=model.width, num_books=vqvae.quantizer.num_books,
                            codebook_size=vqvae.quantizer.codebook_size, max_code_len=max_code_len,
-                           h1=stack(model.h1_layers, False, max_code_len + 2),
-                           h2=stack(model.h2_layers, True, max_code_len), dropout=model.input_dropout)
+                           h1=stack(model.h1_layers, False, text_tokens + 2 + max_code_len),
+                           h2=stack(model.h2_layers, True, max_code_len), dropout=model.input_dropout,
+                           text_tokens=text_tokens, token_dim=int(token_dim) if text_tokens else 0)
 
 
 def make_loss_fn(cfg: Text2CodeConfig, corruption_prob: float, uniform_corruption: bool):
@@ -280,7 +315,7 @@ def make_loss_fn(cfg: Text2CodeConfig, corruption_prob: float, uniform_corruptio
         mask = step_mask(lengths, codes.shape[1])
         prob = corruption_prob * jax.random.uniform(prob_rng) if uniform_corruption else corruption_prob
         inputs = corrupt_codes(codes, corrupt_rng, prob, cfg.codebook_size, mask)
-        logits = model.apply({"params": params}, batch["text_emb"], lengths, inputs, deterministic=False,
+        logits = model.apply({"params": params}, batch["text"], lengths, inputs, deterministic=False,
                              rngs={"dropout": dropout_rng})
         loss, metrics = text2code_loss(logits, codes, mask)
         metrics = dict(metrics, corruption_prob=jnp.asarray(prob, jnp.float32))
@@ -298,7 +333,7 @@ def make_validation_fn(cfg: Text2CodeConfig, code_set: CodeSet, max_items: int, 
     @jax.jit
     def forward(params, batch):
         mask = step_mask(batch["lengths"], batch["codes"].shape[1])
-        logits = model.apply({"params": params}, batch["text_emb"], batch["lengths"], batch["codes"])
+        logits = model.apply({"params": params}, batch["text"], batch["lengths"], batch["codes"])
         return text2code_loss(logits, batch["codes"], mask)[1]
 
     def eval_fn(state) -> dict:
@@ -338,11 +373,14 @@ def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
         raise T2LMError(f"{config.data.root} has {train_set.feature_dim}-d features, the VQ-VAE of "
                         f"{config.vqvae_workdir} {run.vqvae.model.input_dim}-d")
     max_frames = config.data.max_frames
+    text_tokens = text_tokens_of(config)
     train_codes = cached_code_set(workdir / "codes_train.npz", run, train_set, backbone,
-                                  tuple(config.codes.offsets), config.codes.mirror, max_frames, progress)
+                                  tuple(config.codes.offsets), config.codes.mirror, max_frames, progress,
+                                  text_tokens)
     val_codes = cached_code_set(workdir / "codes_val.npz", run, val_set, backbone, (0,), False, max_frames,
-                                progress)
-    cfg = text2code_config_from(config, run.vqvae, backbone.dim)
+                                progress, text_tokens)
+    token_dim = train_codes.token_states.shape[2] if text_tokens else 0
+    cfg = text2code_config_from(config, run.vqvae, backbone.dim, token_dim)
 
     mesh = make_mesh()
     if config.data.batch_size % mesh.size:
@@ -387,7 +425,8 @@ def export_model(workdir: str | os.PathLike, out: str | os.PathLike, step: int |
     codes = CodeSet.load(codes_path)
     run = load_vqvae_run(codes.meta["vqvae_workdir"], codes.meta["vqvae_step"])
     t2m_step, tree = read_checkpoint(workdir, step)
-    cfg = text2code_config_from(config, run.vqvae, codes.text_emb.shape[1])
+    token_dim = codes.token_states.shape[2] if codes.token_states is not None else 0
+    cfg = text2code_config_from(config, run.vqvae, codes.text_emb.shape[1], token_dim)
     min_frames, max_frames = codes.frames_range
     info = {
         "vqvae_workdir": run.workdir, "vqvae_step": run.step, "t2m_workdir": str(workdir.absolute()),
