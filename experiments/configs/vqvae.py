@@ -56,6 +56,7 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.loss.features = 1.0
     config.loss.joints = 1.0
     config.loss.velocity = 0.5
+    config.loss.local_joints = 0.0  # root-aligned joint positions (the body pose without the root trajectory)
 
     config.optim = ml_collections.ConfigDict()
     config.optim.lr = 2e-4
