@@ -51,7 +51,7 @@ def _np_joints(features_norm, mean, std):
 def test_terms_match_numpy(case, kind, use_mask, velocity_source):
     pred, target, mean, std, mask = case
     mask = mask if use_mask else None
-    weights = {"features": 1.0, "joints": 2.0, "velocity": 0.5, "local_joints": 1.5}
+    weights = {"features": 1.0, "joints": 2.0, "velocity": 0.5, "pose": 1.5}
     loss, metrics = reconstruction_loss(pred, target, mean, std, weights=weights, kind=kind, mask=mask,
                                         velocity_source=velocity_source)
     features = _np_masked_mean(_np_loss(pred - target, kind), mask)
@@ -68,12 +68,12 @@ def test_terms_match_numpy(case, kind, use_mask, velocity_source):
     mpjpe = 1000.0 * _np_masked_mean(np.linalg.norm(pj - tj, axis=-1), mask)
     aligned = (pj - pj[..., :1, :]) - (tj - tj[..., :1, :])
     mpjpe_aligned = 1000.0 * _np_masked_mean(np.linalg.norm(aligned, axis=-1), mask)
-    local_joints = _np_masked_mean(_np_loss(aligned, kind), mask)
-    np.testing.assert_allclose(metrics["local_joints"], local_joints, rtol=1e-4)
+    pose = _np_masked_mean(aligned ** 2, mask)  # squared error whatever the kind
+    np.testing.assert_allclose(metrics["pose"], pose, rtol=1e-4)
     np.testing.assert_allclose(metrics["features"], features, rtol=1e-5)
     np.testing.assert_allclose(metrics["joints"], joints, rtol=1e-4)
     np.testing.assert_allclose(metrics["velocity"], velocity, rtol=1e-4)
-    np.testing.assert_allclose(loss, features + 2.0 * joints + 0.5 * velocity + 1.5 * local_joints, rtol=1e-4)
+    np.testing.assert_allclose(loss, features + 2.0 * joints + 0.5 * velocity + 1.5 * pose, rtol=1e-4)
     np.testing.assert_allclose(metrics["loss"], loss)
     np.testing.assert_allclose(metrics["mpjpe_mm"], mpjpe, rtol=1e-4)
     np.testing.assert_allclose(metrics["mpjpe_root_aligned_mm"], mpjpe_aligned, rtol=1e-4)

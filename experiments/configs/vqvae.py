@@ -56,7 +56,9 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.loss.features = 1.0
     config.loss.joints = 1.0
     config.loss.velocity = 0.5
-    config.loss.local_joints = 0.0  # root-aligned joint positions (the body pose without the root trajectory)
+    # Mean squared error of root-aligned joint positions (m²; the body pose without the root trajectory):
+    # keeps rare poses (one raised arm) from collapsing to the common one under L1. 0: T2M-GPT's loss.
+    config.loss.pose = 0.0
 
     config.optim = ml_collections.ConfigDict()
     config.optim.lr = 2e-4

@@ -4,9 +4,11 @@ Terms (each a masked mean of an elementwise L1 or smooth-L1):
   features  on the normalised features [B, T, D] (all D channels, as T2M-GPT's ReConsLoss.forward);
   joints    on the joints [B, T, J, 3] (metres) recovered by `features_to_joints` from the
             de-normalised prediction and target (global positions, root included);
-  local_joints  on the same joints with the root joint subtracted (root-aligned, metres): the body
-            pose alone, without the integrated root trajectory that dominates the global term
-            (default weight 0: the T2M-GPT loss);
+  pose      the mean SQUARED error (metres²) of the same joints with the root joint subtracted (root-aligned):
+            the body pose alone, without the integrated root trajectory. L1 weighs every error alike, so a
+            rare pose reconstructed as the common one (a raised arm decoded hanging: 0.3 m at the wrist)
+            costs no more per unit than a 2 cm error elsewhere and such modes collapse; the square weighs
+            it 200x more. Default weight 0 (the T2M-GPT loss);
   velocity  `velocity_source`:
             "local_velocity" (default): the local-velocity channels [4+9(J-1) : 4+9(J-1)+3J] of the
               normalised features (unitless, like the features term);
@@ -32,7 +34,7 @@ import jax.numpy as jnp
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion.representation import FeatureLayout, features_to_joints
 
-DEFAULT_WEIGHTS = {"features": 1.0, "joints": 1.0, "velocity": 0.5, "local_joints": 0.0}
+DEFAULT_WEIGHTS = {"features": 1.0, "joints": 1.0, "velocity": 0.5, "pose": 0.0}
 VELOCITY_SOURCES = ("local_velocity", "joints", "t2m_gpt")
 
 
@@ -78,7 +80,7 @@ def reconstruction_loss(
     """(loss, metrics) for normalised predicted and target features [B, T, D].
 
     `mean`, `std`: [D] statistics the features were normalised with. `weights`: dict with keys
-    features, joints, velocity, local_joints (missing keys take `DEFAULT_WEIGHTS`). `kind`: "l1" or "smooth_l1"
+    features, joints, velocity, pose (missing keys take `DEFAULT_WEIGHTS`). `kind`: "l1" or "smooth_l1"
     (with `beta`). `mask`: [B, T] or None. Jit with `joints_num`, `kind`, `velocity_source` static.
     """
     layout = FeatureLayout(joints_num)
@@ -110,7 +112,7 @@ def reconstruction_loss(
     joints_term = term(pred_joints, target_joints, mask)
     pred_local = pred_joints - pred_joints[..., :1, :]
     target_local = target_joints - target_joints[..., :1, :]
-    local_joints_term = term(pred_local, target_local, mask)
+    pose_term = masked_mean(jnp.square(pred_local - target_local), mask)
 
     if velocity_source == "joints":
         step_mask = None if mask is None else mask[:, 1:] * mask[:, :-1]
@@ -122,7 +124,7 @@ def reconstruction_loss(
         velocity_term = term(pred_norm[..., channels], target_norm[..., channels], mask)
 
     loss = (weights["features"] * features_term + weights["joints"] * joints_term
-            + weights["velocity"] * velocity_term + weights["local_joints"] * local_joints_term)
+            + weights["velocity"] * velocity_term + weights["pose"] * pose_term)
 
     distance = _norm(pred_joints - target_joints)  # [B, T, J]
     aligned_distance = _norm(pred_local - target_local)
@@ -131,7 +133,7 @@ def reconstruction_loss(
         "features": features_term,
         "joints": joints_term,
         "velocity": velocity_term,
-        "local_joints": local_joints_term,
+        "pose": pose_term,
         "mpjpe_mm": 1000.0 * masked_mean(distance, mask),
         "mpjpe_root_aligned_mm": 1000.0 * masked_mean(aligned_distance, mask),
     }

@@ -1,0 +1,61 @@
+"""Per-family VQ-VAE reconstruction (MPJPE, root-aligned, wrist and ankle errors) of VQ-VAE runs or model folders.
+
+    python3 experiments/vqvae_families.py --data=data/starter --split=val runs/vq_a runs/vq_b t2lm_jax/assets/demo_model
+        [--out=experiments/results/vqvae_families.md]
+
+Each positional argument is a `t2lm train --config=experiments/configs/vqvae.py` workdir (newest checkpoint, or
+DIR@STEP) or a model folder (`t2lm export`); one table per argument (`t2lm_jax.eval.reconstruction`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from t2lm_jax.eval.reconstruction import family_reconstruction, reconstruction_markdown  # noqa: E402
+
+
+def load(source: str):
+    """(vqvae, params, extra, mean, std, description) of a workdir[@step] or a model folder."""
+    path, _, step = source.partition("@")
+    if (Path(path) / "model.json").is_file():
+        from t2lm_jax.models.bundle import load_model
+
+        model = load_model(path)
+        return model.vqvae, model.vqvae_params, model.vqvae_extra, model.mean, model.std, f"model folder {path}"
+    from t2lm_jax.train.text2code import load_vqvae_run
+
+    run = load_vqvae_run(path, int(step) if step else None)
+    return run.vqvae, run.params, run.extra, run.mean, run.std, f"VQ-VAE run {path}, step {run.step}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("sources", nargs="+", help="VQ-VAE workdirs (DIR or DIR@STEP) or model folders")
+    parser.add_argument("--data", default="data/starter")
+    parser.add_argument("--split", default="val")
+    parser.add_argument("--out", default=None, help="also write the tables to this markdown file")
+    args = parser.parse_args()
+    sections = []
+    for source in args.sources:
+        started = time.perf_counter()
+        vqvae, params, extra, mean, std, description = load(source)
+        rows = family_reconstruction(vqvae, params, extra, mean, std, args.data, args.split)
+        table = reconstruction_markdown(rows)
+        section = (f"### {description}\n\nsplit `{args.split}` of `{args.data}`, whole motions, errors in mm "
+                   f"({time.perf_counter() - started:.1f} s)\n\n{table}\n")
+        print(section, flush=True)
+        sections.append(section)
+    if args.out:
+        command = "python3 experiments/vqvae_families.py " + " ".join(sys.argv[1:])
+        Path(args.out).write_text(f"# Per-family VQ-VAE reconstruction\n\nCommand: `{command}`\n\n"
+                                  + "\n".join(sections))
+
+
+if __name__ == "__main__":
+    main()
