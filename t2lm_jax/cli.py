@@ -18,7 +18,10 @@ Commands:
             (`--model=DIR`, default the demo model) with an evaluator folder (`--evaluator=DIR`, from
             `t2lm train --config=experiments/configs/evaluator.py`) or the official one
             (`--evaluator_checkpoint=finest.tar --glove=DIR --evaluator_meta=DIR`) on `--data=DIR
-            --split=test`; writes `--out=DIR`/results.md and results.json
+            --split=test`; writes `--out=DIR`/results.md and results.json.
+            `--protocol=families --prompts=FILE [--seeds=0,1]`: the text-following protocol
+            (`t2lm_jax.eval.families`: every prompt stream generated per seed, each sentence judged by the
+            family detectors); with `--data=DIR` also the detectors' calibration on its `--split`
 
 Errors the user can cause (bad flags, files or values) print one line on stderr and exit with code 2.
 """
@@ -61,7 +64,9 @@ def define_flags() -> flags.FlagValues:
     flags.DEFINE_multi_integer("length", [], "Frames (20 fps) of each --text, in the same order (generate).",
                                flag_values=FLAGS)
     flags.DEFINE_string("prompts", None, "File of sentences instead of --text/--length (generate): lines "
-                        "'text#frames', or a .json list of {\"text\": ..., \"frames\": N}.", flag_values=FLAGS)
+                        "'text#frames', or a .json list of {\"text\": ..., \"frames\": N}; evaluate "
+                        "--protocol=families: a JSON file of prompt streams with expectations (see "
+                        "experiments/text_following/heldout.json).", flag_values=FLAGS)
     flags.DEFINE_string("model", None, "Model folder (generate; `t2lm export` writes one); default: the bundled "
                         "demo model.", flag_values=FLAGS)
     flags.DEFINE_enum("method", "concat", ["concat", "independent", "blend", "transition"],
@@ -81,8 +86,9 @@ def define_flags() -> flags.FlagValues:
                         flag_values=FLAGS)
     flags.DEFINE_string("evaluator_meta", None, "Folder with the official evaluator's mean.npy / std.npy "
                         "(evaluate).", flag_values=FLAGS)
-    flags.DEFINE_list("protocol", ["single", "long"], "Protocols to run (evaluate): single, long.",
-                      flag_values=FLAGS)
+    flags.DEFINE_list("protocol", ["single", "long"], "Protocols to run (evaluate): single, long; or families "
+                      "alone (text following by action family, with --prompts).", flag_values=FLAGS)
+    flags.DEFINE_list("seeds", ["0", "1"], "Sampling seeds of the families protocol (evaluate).", flag_values=FLAGS)
     flags.DEFINE_integer("replications", 20, "Replications of the single-action protocol (evaluate).",
                          flag_values=FLAGS)
     flags.DEFINE_integer("mm_texts", 0, "Captions sampled 30 times for MultiModality (evaluate; 0: skip).",
@@ -233,7 +239,88 @@ def _evaluator():
     return Evaluator.from_official(*official)
 
 
+def _seeds() -> list[int]:
+    try:
+        seeds = [int(seed) for seed in FLAGS.seeds]
+    except ValueError:
+        raise T2LMError(f"--seeds must be comma-separated integers, got {','.join(FLAGS.seeds)}") from None
+    if not seeds:
+        raise T2LMError("--seeds: give at least one seed")
+    return seeds
+
+
+def _sampling():
+    from t2lm_jax.sampling import SamplingConfig
+
+    return SamplingConfig(method="greedy" if FLAGS.greedy else "sample", temperature=FLAGS.temperature,
+                          top_k=FLAGS.top_k, top_p=FLAGS.top_p)
+
+
+def cmd_evaluate_families() -> None:
+    """--protocol=families: text following of --prompts and/or, with --data, the detectors' calibration."""
+    from t2lm_jax.eval import families
+    from t2lm_jax.files import staged_folder
+
+    out = Path(_require("out"))
+    for name in ("evaluator", "evaluator_checkpoint", "glove", "evaluator_meta"):
+        if FLAGS[name].present:
+            raise T2LMError(f"--{name} does not apply to --protocol=families")
+    if FLAGS["split"].present and not FLAGS.data:
+        raise T2LMError("--split applies to the calibration table, which needs --data")
+    if not FLAGS.prompts:
+        if not FLAGS.data:
+            raise T2LMError("--prompts is required (or --data alone for the detectors' calibration table)")
+        for name in ("model", "seeds"):
+            if FLAGS[name].present:
+                raise T2LMError(f"--{name} applies to the text-following run, which needs --prompts")
+    streams = families.load_prompt_streams(FLAGS.prompts) if FLAGS.prompts else None
+    seeds = _seeds()
+    sampling = _sampling()
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not FLAGS.overwrite:
+        raise T2LMError(f"--out {out} exists and is not empty (use --overwrite to replace it)")
+    model = None
+    if streams is not None:
+        from t2lm_jax.generate import load_demo_model
+        from t2lm_jax.models.bundle import load_model
+
+        model = load_model(FLAGS.model) if FLAGS.model else load_demo_model()
+        families.check_stream_lengths(model, streams)
+    split = FLAGS.split if FLAGS["split"].present else "test"
+    calibration = families.calibrate(FLAGS.data, split) if FLAGS.data else None
+    results, parts = None, []
+    if streams is not None:
+        results = families.text_following(model, streams, seeds=seeds, method=FLAGS.method, sampling=sampling)
+        results.update(model=FLAGS.model or "bundled demo model", prompts=FLAGS.prompts)
+        parts.append(families.text_following_markdown(
+            results, title=f"Text following of {results['model']} on {FLAGS.prompts}"))
+    if calibration is not None:
+        parts.append(families.calibration_markdown(calibration))
+    with staged_folder(out, FLAGS.overwrite, what="--out") as staging:
+        payload = {"text_following": results, "calibration": calibration}
+        (staging / "results.json").write_text(families.to_json_text(payload))
+        (staging / "results.md").write_text("\n".join(parts))
+    if results is not None:
+        summary = families.text_following_summary(results)
+        for seed in seeds:
+            passed, total = summary["overall"][str(seed)]
+            print(f"seed {seed}: {passed}/{total} sentences followed ({100 * passed / total:.0f} %)")
+    if calibration is not None:
+        rows = calibration["families"]
+        recalls = [rows[f]["recall"] for f in rows if rows[f]["motions"]]
+        print(f"calibration on {FLAGS.data} ({split}): {calibration['motions']} motions, lowest family recall "
+              f"{100 * min(recalls):.1f} %")
+    print(f"wrote {out / 'results.md'} and {out / 'results.json'}")
+
+
 def cmd_evaluate() -> None:
+    protocols = set(FLAGS.protocol)
+    if "families" in protocols:
+        if protocols != {"families"}:
+            raise T2LMError(f"--protocol=families runs alone, got {','.join(FLAGS.protocol)}")
+        cmd_evaluate_families()
+        return
+    if FLAGS["seeds"].present:
+        raise T2LMError("--seeds applies to --protocol=families only (the other protocols use --seed)")
     from t2lm_jax.data.humanml3d import HumanML3DDataset
     from t2lm_jax.eval.protocol import BatchGenerator, long_term_protocol, single_action_protocol, write_report
     from t2lm_jax.generate import load_demo_model
@@ -241,9 +328,9 @@ def cmd_evaluate() -> None:
     from t2lm_jax.sampling import LONG_TERM_METHODS
 
     out = _require("out")
-    protocols = set(FLAGS.protocol)
     if not protocols or protocols - {"single", "long"}:
-        raise T2LMError(f"--protocol must list single and/or long, got {','.join(FLAGS.protocol)}")
+        raise T2LMError(f"--protocol must list single and/or long, or be families alone, got "
+                        f"{','.join(FLAGS.protocol)}")
     if set(FLAGS.methods) - set(LONG_TERM_METHODS) or not FLAGS.methods:
         raise T2LMError(f"--methods must list some of {','.join(LONG_TERM_METHODS)}, got {','.join(FLAGS.methods)}")
     for name in ("replications", "streams"):

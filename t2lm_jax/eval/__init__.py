@@ -1,4 +1,5 @@
-"""Evaluation: the Guo et al. evaluator in Flax, import of its official PyTorch files, and the metrics."""
+"""Evaluation: the Guo et al. evaluator in Flax, import of its official PyTorch files, the metrics, and the
+text-following protocol by action family (`t2lm_jax.eval.families`)."""
 
 from t2lm_jax.eval.convert import convert_state_dicts, load_flax_evaluator, load_official_evaluator, save_flax_evaluator
 from t2lm_jax.eval.evaluator import (
@@ -49,10 +50,34 @@ from t2lm_jax.eval.metrics import (
     transition_windows,
     window_embeddings_metrics,
 )
+from t2lm_jax.eval.families import (
+    Detection,
+    Judgement,
+    Kinematics,
+    calibrate,
+    calibration_markdown,
+    detect,
+    detect_all,
+    judge,
+    load_prompt_streams,
+    text_following,
+    text_following_markdown,
+)
 from t2lm_jax.eval.pretrained import Evaluator, load_evaluator, save_evaluator
 from t2lm_jax.eval.word_vectors import POS_CATEGORIES, POS_INDEX, VIP_WORDS, WordVectorizer, pos_category, pos_onehot
 
 __all__ = [
+    "Detection",
+    "Judgement",
+    "Kinematics",
+    "calibrate",
+    "calibration_markdown",
+    "detect",
+    "detect_all",
+    "judge",
+    "load_prompt_streams",
+    "text_following",
+    "text_following_markdown",
     "Evaluator",
     "load_evaluator",
     "save_evaluator",
