@@ -5,8 +5,11 @@
 
 Runs `t2lm train` with experiments/configs/vqvae.py:demo, then experiments/configs/t2m.py:demo on the VQ-VAE's
 codes, then `t2lm export` into t2lm_jax/assets/demo_model (what `t2lm generate` uses without --model), and
-writes experiments/results/demo_model.md with the wall times, the final validation metrics and the size of the
-model folder. Both runs resume from their workdirs if interrupted.
+writes experiments/results/demo_model.md with the wall times, the final validation metrics, the size of the
+model folder, the per-family reconstruction of the exported VQ-VAE on the validation split
+(`t2lm_jax.eval.reconstruction`) and the text-following pass rates on the held-out prompts
+(`t2lm_jax.eval.families`, experiments/text_following/heldout.json; the full report goes to
+experiments/results/text_following.md). Both runs resume from their workdirs if interrupted.
 """
 
 from __future__ import annotations
@@ -21,8 +24,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from t2lm_jax import cli  # noqa: E402
+from t2lm_jax.eval import families  # noqa: E402
+from t2lm_jax.eval.reconstruction import family_reconstruction, reconstruction_markdown  # noqa: E402
+from t2lm_jax.models.bundle import load_model  # noqa: E402
 
 DEMO_DIR = REPO / "t2lm_jax" / "assets" / "demo_model"
+HELDOUT = REPO / "experiments" / "text_following" / "heldout.json"
 
 
 def _last_eval(workdir: Path) -> dict:
@@ -46,6 +53,8 @@ def main() -> None:
     parser.add_argument("--workdir", default="runs/demo", help="where the two training runs live")
     parser.add_argument("--out", default=str(DEMO_DIR), help="model folder to write")
     parser.add_argument("--report", default=str(REPO / "experiments" / "results" / "demo_model.md"))
+    parser.add_argument("--following", default=str(REPO / "experiments" / "results" / "text_following.md"),
+                        help="where the full text-following report of the exported model goes")
     args = parser.parse_args()
     workdir = Path(args.workdir)
     vqvae_dir, t2m_dir = workdir / "vqvae", workdir / "t2m"
@@ -74,7 +83,32 @@ def main() -> None:
         + f"; total {sum(sizes.values()) / 2**20:.2f} MiB",
         "",
         "(A resumed run reports only the time of the call that finished it.)",
+        "",
     ]
+    model = load_model(out)
+    rows = family_reconstruction(model.vqvae, model.vqvae_params, model.vqvae_extra, model.mean, model.std,
+                                 args.data, "val")
+    lines += ["## Per-family reconstruction (VQ-VAE, validation split, whole motions, mm)", "",
+              reconstruction_markdown(rows), ""]
+    streams = families.load_prompt_streams(HELDOUT)
+    clashes = families.corpus_caption_clashes(streams, args.data)
+    if clashes:
+        raise SystemExit(f"{HELDOUT}: prompts identical to captions of {args.data}: {clashes[:5]}")
+    results = families.text_following(model, streams, seeds=(0, 1))
+    results.update(model=str(out), prompts=str(HELDOUT.relative_to(REPO)))
+    report = families.text_following_markdown(results, title="Text following by family")
+    families.write_text_atomic(Path(args.following), report)
+    families.write_text_atomic(Path(args.following).with_suffix(".json"), families.to_json_text(results))
+    summary = families.text_following_summary(results)
+    lines += ["## Text following (held-out prompts, seeds 0 and 1)", "",
+              f"{sum(len(s.items) for s in streams)} sentences in {len(streams)} streams of "
+              f"`experiments/text_following/heldout.json` (none repeats a corpus caption); full report with every "
+              f"failure in `{Path(args.following).name}`.", "",
+              "| family | " + " | ".join(f"seed {seed}" for seed in summary["overall"]) + " |",
+              "|---|" + "---:|" * len(summary["overall"])]
+    for family, counts in [("all sentences", summary["overall"])] + sorted(summary["families"].items()):
+        lines.append(f"| {family} | " + " | ".join(f"{p}/{t} ({100 * p / t:.0f} %)" for p, t in counts.values())
+                     + " |")
     Path(args.report).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
