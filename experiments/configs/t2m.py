@@ -1,6 +1,6 @@
 """Text-to-code configs: `paper` (T2LM's text encoder: H1 and H2 of 3 layers, 16 heads, inner 2048, width 512,
 AdamW lr 3e-4 with x0.5 step decay, batch 128), `tiny` (a CPU smoke run) and `demo` (the bundled demo model,
-trained on the starter corpus on a laptop CPU).
+trained on the starter corpus on a laptop CPU; H1 also attends to the 32 first MiniLM token states).
 
     t2lm train --config=experiments/configs/t2m.py:tiny --workdir=W --config.vqvae_workdir=V
 
@@ -84,14 +84,15 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
         config.train.eval_every = 50
         config.train.checkpoint_every = 50
     elif arg == "demo":
+        config.text.tokens = 32  # every starter caption fits (the longest has 29 MiniLM tokens)
         config.data.batch_size = 64
         config.model.width = 128
         config.model.num_heads = 8
         config.model.mlp_dim = 512
         config.optim.lr = 5e-4
         config.optim.warmup_steps = 200
-        config.optim.decay_steps = (3_000,)
-        config.train.total_steps = 4_000
+        config.optim.decay_steps = (6_000,)
+        config.train.total_steps = 8_000
         config.train.eval_every = 1_000
         config.train.checkpoint_every = 500
     return config
