@@ -8,8 +8,9 @@
    and, with `config.codes.mirror`, the left-right mirrored motion with its mirrored captions. Windows are
    the longest multiple of l frames that fits, at most `config.data.max_frames`. Each (variant, caption)
    pair is one training item. Captions are embedded by the frozen text backbone (`config.text.backbone`,
-   cached on disk). The result is written to WORKDIR/codes_train.npz (and codes_val.npz without
-   augmentation) and reused as long as its recorded sources match.
+   cached on disk); with `config.text.tokens = L > 0` the first L token states of each caption are kept too
+   (float16) for H1 to attend to. The result is written to WORKDIR/codes_train.npz (and codes_val.npz without
+   augmentation) and reused as long as its recorded sources (the captions' text included) match.
 2. Training. The batch of step s is a pure function of (seed, s): items drawn uniformly with
    `default_rng([seed, s])`. The H2 inputs are corrupted (`corrupt_codes`, T2M-GPT style) with probability
    `config.corruption.prob` per code step (drawn uniformly in [0, prob) per batch with
