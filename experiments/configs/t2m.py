@@ -95,4 +95,5 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
         config.train.total_steps = 8_000
         config.train.eval_every = 1_000
         config.train.checkpoint_every = 500
+        config.train.keep = 16  # every checkpoint: earlier steps can be exported and compared
     return config
