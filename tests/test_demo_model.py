@@ -98,3 +98,31 @@ def test_bundled_starter_evaluator_matches_captions_to_their_motions(tmp_path):
     text_emb = evaluator.embed_captions([r.tokens for r in records])
     precision = r_precision(text_emb, motion_emb)
     assert float(precision.accuracy[2]) > 0.5, precision  # chance: 3/32
+
+
+# What each sentence of the README's main command asks for, as the family detectors judge it.
+README_EXPECTATIONS = {
+    "a person raises both arms up high.": ("raise_arms", {"arms": "both", "direction": "up"}),
+    "the person walks forward.": ("walk", {"direction": "forward"}),
+    "a person does two deep squats.": ("squat", {"count": 2, "depth": "deep"}),
+}
+
+
+def test_readme_main_command_passes_the_family_detectors(tmp_path, capsys):
+    """Every sentence of the README's main command, on seeds 0 and 1, is judged by the text-following detectors
+    (t2lm_jax.eval.families) to do what it says, with its stated attributes."""
+    from t2lm_jax.eval.families import judge, judged_span
+    from t2lm_jax.generate import Prompt, generate
+
+    argv = readme_main_command()
+    texts = [arg.split("=", 1)[1] for arg in argv if arg.startswith("--text=")]
+    lengths = [int(arg.split("=", 1)[1]) for arg in argv if arg.startswith("--length=")]
+    assert set(texts) == set(README_EXPECTATIONS), "README_EXPECTATIONS must follow the README's sentences"
+    model = load_demo_model()
+    for seed in (0, 1):
+        motion = generate(model, [Prompt(t, n) for t, n in zip(texts, lengths)], seed=seed)
+        for segment in motion.segments:
+            family, expected = README_EXPECTATIONS[segment.text]
+            start, end = judged_span(segment.start, segment.end, motion.num_frames)
+            verdict = judge(motion.joints[start:end], family, expected)
+            assert verdict.passed, (seed, segment.text, verdict.reason)
