@@ -1,5 +1,5 @@
 """VQ-VAE configs: `paper` (T2LM: K=2 books of C=256, d=512, l=4), `tiny` (a CPU smoke run) and `demo` (the
-bundled demo model's VQ-VAE: width and d 128, K=2 books of C=256, 4000 steps on a laptop CPU).
+bundled demo model's VQ-VAE: width and d 128, K=2 books of C=256, the pose term, 6000 steps on a laptop CPU).
 
     t2lm train --config=experiments/configs/vqvae.py:tiny --workdir=W [--config.model.width=128 ...]
     transition-latents ablation: [--config.transition.num_latents=4 --config.transition.prob=0.5]
@@ -95,10 +95,11 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
         config.data.val_items = 64
         config.model.width = 128
         config.model.code_dim = 128
+        config.loss.pose = 200.0  # without it one-arm motions decode with both arms hanging
         config.optim.lr = 5e-4
         config.optim.warmup_steps = 200
-        config.optim.decay_steps = (3_000,)
-        config.train.total_steps = 4_000
+        config.optim.decay_steps = (4_500,)
+        config.train.total_steps = 6_000
         config.train.eval_every = 1_000
         config.train.checkpoint_every = 500
     return config
