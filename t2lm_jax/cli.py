@@ -35,7 +35,8 @@ from typing import Callable, Optional, Sequence
 from absl import flags
 from ml_collections import config_flags
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
+from t2lm_jax.files import check_output_folder
 
 
 def define_flags() -> flags.FlagValues:
@@ -175,7 +176,8 @@ def cmd_train() -> None:
 def cmd_export() -> None:
     from t2lm_jax.train.text2code import export_model
 
-    folder = export_model(_require("workdir"), _require("out"), overwrite=FLAGS.overwrite)
+    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")
+    folder = export_model(_require("workdir"), out, overwrite=FLAGS.overwrite)
     print(f"wrote model folder {folder}")
 
 
@@ -201,7 +203,7 @@ def cmd_generate() -> None:
     from t2lm_jax.models.bundle import load_model
     from t2lm_jax.sampling import SamplingConfig
 
-    out = _require("out")
+    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before any work
     prompts = _prompts()
     sampling = SamplingConfig(method="greedy" if FLAGS.greedy else "sample", temperature=FLAGS.temperature,
                               top_k=FLAGS.top_k, top_p=FLAGS.top_p)
@@ -261,7 +263,7 @@ def cmd_evaluate_families() -> None:
     from t2lm_jax.eval import families
     from t2lm_jax.files import staged_folder
 
-    out = Path(_require("out"))
+    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")
     for name in ("evaluator", "evaluator_checkpoint", "glove", "evaluator_meta"):
         if FLAGS[name].present:
             raise T2LMError(f"--{name} does not apply to --protocol=families")
@@ -276,8 +278,6 @@ def cmd_evaluate_families() -> None:
     streams = families.load_prompt_streams(FLAGS.prompts) if FLAGS.prompts else None
     seeds = _seeds()
     sampling = _sampling()
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not FLAGS.overwrite:
-        raise T2LMError(f"--out {out} exists and is not empty (use --overwrite to replace it)")
     model = None
     if streams is not None:
         from t2lm_jax.generate import load_demo_model
@@ -327,7 +327,7 @@ def cmd_evaluate() -> None:
     from t2lm_jax.models.bundle import load_model
     from t2lm_jax.sampling import LONG_TERM_METHODS
 
-    out = _require("out")
+    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before minutes of work
     if not protocols or protocols - {"single", "long"}:
         raise T2LMError(f"--protocol must list single and/or long, or be families alone, got "
                         f"{','.join(FLAGS.protocol)}")
@@ -389,6 +389,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except T2LMError as error:
         print(f"t2lm {rest[1]}: error: {error}", file=sys.stderr)
         return 2
+    except NonFiniteError as error:
+        print(f"t2lm {rest[1]}: error: {error}", file=sys.stderr)
+        return error.exit_code
+    except TrainingStopped as stop:
+        print(f"t2lm {rest[1]}: {stop}", file=sys.stderr)
+        return stop.exit_code
     return 0
 
 

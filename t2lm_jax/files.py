@@ -1,8 +1,26 @@
-"""Writing a whole output folder so that it appears complete or not at all."""
+"""Output folders that appear complete or not at all, and never take anything t2lm did not write with them.
+
+`staged_folder(out, overwrite, what)` yields an empty staging folder beside `out`; when the block ends without an
+error, a manifest (`.t2lm-manifest.json`, the names of the entries written) is added and the staging folder
+replaces `out` by renames; on any error it is removed and `out` is left as it was. `check_output_folder` runs
+the same checks up front, so a command can refuse a bad `--out` before any work starts:
+
+  * `out` does not exist, or is an empty folder: fine (missing parents are created, and removed again if the
+    write fails);
+  * `out` is a folder t2lm wrote (every entry is listed in its manifest): replaced only with `overwrite`;
+  * anything else — a file, a folder holding anything t2lm did not write (`--out=.` in a home folder), the
+    file-system root — is refused with one line naming a foreign entry: `--overwrite` replaces t2lm's own
+    output folders only; it never deletes a user's files.
+
+Errors of the file system while writing (no space left, read-only, permission denied) become T2LMError naming
+the folder. `read_json` / `read_npy` read inputs with errors that name the file.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import json
 import os
 import shutil
 import tempfile
@@ -11,6 +29,10 @@ from typing import Iterator
 
 from t2lm_jax.errors import T2LMError
 
+MANIFEST = ".t2lm-manifest.json"
+_MANIFEST_FORMAT = "t2lm_jax.output/1"
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM}
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -18,38 +40,138 @@ def _umask() -> int:
     return mask
 
 
+def written_entries(folder: Path) -> set[str] | None:
+    """The entry names the manifest of `folder` lists (None without a readable manifest)."""
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(manifest, dict) or manifest.get("format") != _MANIFEST_FORMAT:
+        return None
+    entries = manifest.get("entries")
+    return {str(name) for name in entries} if isinstance(entries, list) else None
+
+
+def foreign_entries(folder: Path) -> list[str]:
+    """Names of the entries of `folder` that t2lm did not write (not in its manifest), sorted."""
+    present = sorted(entry.name for entry in folder.iterdir() if entry.name != MANIFEST)
+    own = written_entries(folder) or set()
+    return [name for name in present if name not in own]
+
+
+def check_output_folder(out: str | os.PathLike, overwrite: bool = False, what: str = "output folder") -> Path:
+    """The absolute path of `out` after the checks of the module docstring (T2LMError naming `what` and the
+    path otherwise); nothing is created."""
+    out = Path(os.path.abspath(out))
+    if out.parent == out:
+        raise T2LMError(f"{what} {out}: the file-system root cannot be an output folder")
+    if out.exists() or out.is_symlink():
+        if out.is_symlink() or not out.is_dir():
+            raise T2LMError(f"{what} {out} exists and is not a folder; t2lm does not replace it")
+        try:
+            entries = [entry.name for entry in out.iterdir()]
+        except OSError as error:
+            raise T2LMError(f"{what} {out} cannot be read: {error.strerror or error}") from None
+        if entries:
+            foreign = foreign_entries(out)
+            if foreign:
+                listed = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+                raise T2LMError(f"{what} {out} holds files t2lm did not write ({listed}); choose an empty or new "
+                                f"folder (--overwrite replaces only folders t2lm wrote)")
+            if not overwrite:
+                raise T2LMError(f"{what} {out} exists and is not empty (use --overwrite to replace it)")
+    ancestor = out.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise T2LMError(f"cannot create {what} {out}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise T2LMError(f"cannot create {what} {out}: {ancestor} is not writable")
+    return out
+
+
+def _make_parents(folder: Path, what: str, out: Path) -> list[Path]:
+    """Creates the missing ancestors of `folder`'s contents (folder included); returns those created, deepest
+    last."""
+    missing = []
+    current = folder
+    while not current.exists():
+        missing.append(current)
+        current = current.parent
+    created = []
+    try:
+        for path in reversed(missing):
+            path.mkdir()
+            created.append(path)
+    except OSError as error:
+        _remove_empty(created)
+        raise T2LMError(f"cannot create {what} {out}: {error.strerror or error} ({error.filename})") from None
+    return created
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for path in reversed(folders):
+        try:
+            path.rmdir()
+        except OSError:
+            break
+
+
+def _write_error(error: OSError, staging: Path) -> bool:
+    """Whether an OSError raised while the caller wrote into `staging` is a failure to write the output."""
+    if error.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    filename = str(error.filename or "")
+    return error.errno in _WRITE_ERRNOS and filename.startswith(str(staging))
+
+
 @contextlib.contextmanager
 def staged_folder(out: str | os.PathLike, overwrite: bool = False, what: str = "output folder") -> Iterator[Path]:
-    """Yields an empty temporary sibling of `out` to write into; on success it gets the usual permissions
-    (0o777 / 0o666 minus the umask; temporary files are created 0o600) and replaces `out`, on any error it is
-    removed and `out` is untouched. An existing non-empty `out` is an error unless overwrite."""
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not overwrite:
-        raise T2LMError(f"{what} {out} exists and is not empty (use --overwrite to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    """Yields an empty staging folder beside `out` to write into; see the module docstring. On success the
+    entries get the usual permissions (0o777 / 0o666 minus the umask; temporary files are created 0o600), the
+    manifest is added and the folder replaces `out`."""
+    out = check_output_folder(out, overwrite, what)
+    created = _make_parents(out.parent, what, out)
     try:
-        yield staging
-        mask = _umask()
-        for folder, _, names in os.walk(staging):
-            os.chmod(folder, 0o777 & ~mask)
-            for name in names:
-                os.chmod(os.path.join(folder, name), 0o666 & ~mask)
-        if out.is_dir():
-            shutil.rmtree(out)
-        elif out.exists():
-            out.unlink()
-        os.replace(staging, out)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    except OSError as error:
+        _remove_empty(created)
+        raise T2LMError(f"cannot create {what} {out}: {error.strerror or error}") from None
+    try:
+        try:
+            yield staging
+        except OSError as error:
+            if _write_error(error, staging):
+                raise T2LMError(f"cannot write {what} {out}: {error.strerror or error}") from None
+            raise
+        entries = sorted(entry.name for entry in staging.iterdir())
+        manifest = {"format": _MANIFEST_FORMAT, "entries": entries}
+        try:
+            (staging / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
+            mask = _umask()
+            for folder, _, names in os.walk(staging):
+                os.chmod(folder, 0o777 & ~mask)
+                for name in names:
+                    os.chmod(os.path.join(folder, name), 0o666 & ~mask)
+            check_output_folder(out, overwrite, what)  # nothing foreign appeared meanwhile
+            if out.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+                os.replace(out, old)  # an empty folder may be replaced; old was created empty
+                os.replace(staging, out)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(staging, out)
+        except OSError as error:
+            raise T2LMError(f"cannot write {what} {out}: {error.strerror or error}") from None
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
+        _remove_empty(created)
         raise
 
 
 def read_json(path: str | os.PathLike, what: str, kind: type | None = dict):
     """The JSON value in `path`; T2LMError "`what` PATH cannot be read: ..." when unreadable or not JSON, and
     "... is not a JSON object/list" when `kind` (dict, list; None: anything) does not match."""
-    import json
-
     path = Path(path)
     try:
         value = json.loads(path.read_text(encoding="utf-8"))

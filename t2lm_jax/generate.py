@@ -92,7 +92,12 @@ def parse_prompts_file(path: str | os.PathLike) -> list[Prompt]:
     path = Path(path)
     if not path.is_file():
         raise T2LMError(f"--prompts: {path} does not exist")
-    content = path.read_text()
+    try:
+        content = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise T2LMError(f"--prompts: {path} is not UTF-8 text ({error.reason} at byte {error.start})") from None
+    except OSError as error:
+        raise T2LMError(f"--prompts: {path} cannot be read: {error.strerror or error}") from None
     prompts = []
     if path.suffix.lower() == ".json":
         try:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from t2lm_jax import cli
+from t2lm_jax.files import MANIFEST
 from t2lm_jax.generate import DEMO_MODEL_DIR, load_demo_model
 
 REPO = Path(__file__).resolve().parents[1]
@@ -25,7 +26,7 @@ def readme_main_command() -> list[str]:
 
 
 def test_the_demo_model_is_small_and_complete():
-    files = {path.name: path.stat().st_size for path in DEMO_MODEL_DIR.iterdir()}
+    files = {path.name: path.stat().st_size for path in DEMO_MODEL_DIR.iterdir() if path.name != MANIFEST}
     assert set(files) == {"model.json", "vqvae.safetensors", "text2code.safetensors"}
     assert sum(files.values()) < 40 * 2**20, files
     model = load_demo_model()
@@ -46,7 +47,8 @@ def test_readme_main_command_writes_a_motion_that_follows_its_sentences(tmp_path
     assert cli.main(argv) == 0
     capsys.readouterr()
     out = tmp_path / "demo"
-    assert sorted(p.name for p in out.iterdir()) == ["features.npy", "joints.npy", "motion.gif", "segments.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.gif",
+                                                     "segments.json"]
     joints = np.load(out / "joints.npy")
     features = np.load(out / "features.npy")
     summary = json.loads((out / "segments.json").read_text())

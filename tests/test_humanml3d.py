@@ -10,6 +10,7 @@ import pytest
 
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import MANIFEST
 from t2lm_jax.motion.representation import FeatureLayout
 from t2lm_jax.motion.skeleton import KIT_SKELETON, T2M_SKELETON
 
@@ -471,7 +472,7 @@ def test_write_folder_round_trip(tmp_path, folder):
     items = _folder_items()
     root = hml.write_folder(tmp_path / "new", items, {"train": ["000001", "000003", "000005"],
                                                        "val": ["000005"]})
-    assert sorted(os.listdir(root)) == ["Mean.npy", "Std.npy", "new_joint_vecs", "new_joints", "texts",
+    assert sorted(os.listdir(root)) == [MANIFEST, "Mean.npy", "Std.npy", "new_joint_vecs", "new_joints", "texts",
                                         "train.txt", "val.txt"]
     assert sorted(os.listdir(root / "new_joints")) == ["000001.npy", "000003.npy"]
     assert (root / "texts" / "000001.txt").read_text() == "\n".join(TEXTS["000001"]).replace(

@@ -13,7 +13,7 @@ from t2lm_jax import cli
 from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.data.starter_corpus import build_starter_corpus
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.files import staged_folder
+from t2lm_jax.files import MANIFEST, staged_folder
 from t2lm_jax.generate import Prompt, generate, parse_prompts_file, rounded_frames, write_outputs
 from t2lm_jax.models.bundle import load_model
 from t2lm_jax.motion.representation import mirror_features
@@ -185,7 +185,8 @@ def test_generate_is_deterministic_and_lays_out_the_segments(runs, model_dir, tm
         assert result.num_frames == expected and result.segments[-1].end == expected
     assert greedy.num_frames == 104
     out = write_outputs(motion, tmp_path / "out")
-    assert sorted(p.name for p in out.iterdir()) == ["features.npy", "joints.npy", "motion.gif", "segments.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.gif",
+                                                     "segments.json"]
     np.testing.assert_array_equal(np.load(out / "joints.npy"), motion.joints)
     summary = json.loads((out / "segments.json").read_text())
     assert summary["frames"] == 104 and summary["segments"][1]["text"] == "a person jumps forward"
@@ -242,7 +243,7 @@ def test_staged_folder_leaves_nothing_on_failure(tmp_path):
     assert (target / "a.txt").read_text() == "a" and (target.stat().st_mode & 0o777) != 0o700
     with staged_folder(target, overwrite=True) as staging:
         (staging / "b.txt").write_text("b")
-    assert sorted(p.name for p in target.iterdir()) == ["b.txt"]
+    assert sorted(p.name for p in target.iterdir()) == [MANIFEST, "b.txt"]
 
 
 def test_cli_generate_and_export(runs, model_dir, tmp_path, monkeypatch, capsys):

@@ -21,7 +21,6 @@ import dataclasses
 import math
 import os
 import re
-import shutil
 import tempfile
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping, Optional, Sequence, Union
@@ -29,6 +28,7 @@ from typing import Iterable, Iterator, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import check_output_folder, staged_folder
 from t2lm_jax.motion.mocap import check_finite
 from t2lm_jax.motion.representation import FeatureLayout
 
@@ -549,14 +549,10 @@ def write_folder(
     `splits` maps split name -> IDs (each must be in `motions`). Mean/Std are `mean_std` if given,
     else `compute_mean_std` over every motion (as HumanML3D computes them over the whole folder).
     Everything is validated first, then written into a temporary sibling folder that is renamed into
-    place, so an error never leaves a half-written folder. An existing non-empty `root` is an error
-    unless `overwrite`, in which case it is replaced.
+    place (`t2lm_jax.files.staged_folder`), so an error never leaves a half-written folder. An existing
+    non-empty `root` is an error unless `overwrite` and it is a folder t2lm wrote, in which case it is replaced.
     """
-    root = Path(root)
-    if root.exists() and not root.is_dir():
-        raise T2LMError(f"{root}: exists and is not a folder")
-    if root.exists() and any(root.iterdir()) and not overwrite:
-        raise T2LMError(f"{root}: folder exists and is not empty (pass overwrite=True to replace it)")
+    root = check_output_folder(root, overwrite, "dataset folder")
     if not motions:
         raise T2LMError(f"{root}: no motions to write")
 
@@ -594,9 +590,7 @@ def write_folder(
     mean = _check_stat(mean, joints_num, str(root / MEAN_FILE))
     std = _check_stat(std, joints_num, str(root / STD_FILE))
 
-    root.parent.mkdir(parents=True, exist_ok=True)
-    tmp_root = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".tmp", dir=root.parent))
-    try:
+    with staged_folder(root, overwrite, "dataset folder") as tmp_root:
         (tmp_root / MOTION_DIR).mkdir()
         (tmp_root / TEXT_DIR).mkdir()
         for motion_id, (features, joints, captions) in prepared.items():
@@ -613,17 +607,6 @@ def write_folder(
         np.save(tmp_root / STD_FILE, std.astype(np.float32), allow_pickle=False)
         for name, text in (extra_files or {}).items():
             (tmp_root / name).write_text(text, encoding="utf-8")
-        if root.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{root.name}.", suffix=".old", dir=root.parent))
-            old.rmdir()
-            os.replace(root, old)
-            os.replace(tmp_root, root)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp_root, root)
-    except BaseException:
-        shutil.rmtree(tmp_root, ignore_errors=True)
-        raise
     return root
 
 

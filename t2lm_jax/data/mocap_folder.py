@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import check_output_folder
 from t2lm_jax.motion import T2M_SKELETON, deepmimic_to_t2m, features_to_joints, joints_to_features
 from t2lm_jax.motion import list_deepmimic_clips, mirror_joints
 
@@ -108,9 +109,7 @@ def build_deepmimic_folder(out: Path, clips: Optional[Sequence[str]] = None, mir
     unknown = [name for name in names if name not in available]
     if unknown:
         raise T2LMError(f"--clips: unknown DeepMimic clip(s) {unknown}; available: {sorted(available)}")
-    out = Path(out)
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise T2LMError(f"--out: {out} exists and is not empty (pass --overwrite to replace it)")
+    out = check_output_folder(out, overwrite, "--out")
 
     motions: dict[str, tuple[np.ndarray, np.ndarray, list[hml.Caption]]] = {}
     rows = []

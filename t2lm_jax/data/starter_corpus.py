@@ -36,6 +36,7 @@ from tqdm import tqdm
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.data.procedural import captions as caps
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import check_output_folder
 
 DEFAULT_SIZE = 3000
 DEFAULT_TRANSITIONS = 32
@@ -314,12 +315,8 @@ def _check_args(out, seed, size, transitions, overwrite) -> Path:
             raise T2LMError(f"--{name} must be an integer >= {low}, got {value!r}")
     if out is None or str(out) == "":
         raise T2LMError("--out is required")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise T2LMError(f"--out: {out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise T2LMError(f"--out: {out} exists and is not empty (pass --overwrite to replace it)")
-    return out
+    check_output_folder(out, overwrite, "--out")
+    return Path(out)
 
 
 def _json_default(value):
