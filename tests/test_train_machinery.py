@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, TrainingStopped
 from t2lm_jax.train import (
     Checkpointer,
     LoopConfig,
@@ -238,7 +238,7 @@ def uninterrupted(tmp_path_factory, update_fn):
 @pytest.mark.parametrize("interrupt", [False, True], ids=["killed", "keyboard_interrupt"])
 def test_resumed_run_matches_uninterrupted(tmp_path, update_fn, uninterrupted, caplog, interrupt):
     _, reference = uninterrupted
-    with pytest.raises(KeyboardInterrupt if interrupt else _Stop):
+    with pytest.raises(TrainingStopped if interrupt else _Stop):  # Ctrl-C: saved, then TrainingStopped
         _run(tmp_path, 10, update_fn, stop_at=7, interrupt=interrupt)
     # Killed: the last periodic checkpoint (6) survives. Interrupted: the loop saved step 7 on the way out.
     expected = 7 if interrupt else 6

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ logger = logging.getLogger("t2lm_jax.train")
 
 CHECKPOINT_SUBDIR = "checkpoints"
 CONFIG_FILE = "config.json"
+UNREADABLE_SUBDIR = "unreadable_checkpoints"
 
 
 def config_to_json(config: Any) -> str:
@@ -60,13 +62,13 @@ class Checkpointer:
         self.directory = self.workdir / CHECKPOINT_SUBDIR
         self.config = config
         self.every = int(every)
-        options = ocp.CheckpointManagerOptions(
+        self._options = ocp.CheckpointManagerOptions(
             save_interval_steps=max(int(every), 1),
             max_to_keep=keep,
             create=True,
             enable_async_checkpointing=async_save,
         )
-        self.manager = ocp.CheckpointManager(self.directory, options=options)
+        self.manager = ocp.CheckpointManager(self.directory, options=self._options)
 
     @property
     def config_path(self) -> Path:
@@ -78,6 +80,23 @@ class Checkpointer:
         tmp = self.config_path.with_suffix(".json.tmp")
         tmp.write_text(config_to_json(self.config) + "\n")
         os.replace(tmp, self.config_path)
+
+    def due(self, step: int) -> bool:
+        """Whether the interval asks for a checkpoint of `step` (and it is not on disk yet)."""
+        return bool(self.every and int(step) % self.every == 0 and int(step) not in self.manager.all_steps())
+
+    def set_aside(self, step: int) -> Path:
+        """Moves the (unreadable) checkpoint of `step` to WORKDIR/unreadable_checkpoints/ so that training can go
+        on from the previous one and write this step anew; returns where it went."""
+        self.manager.wait_until_finished()
+        source = self.directory / str(int(step))
+        target = self.workdir / UNREADABLE_SUBDIR / f"{int(step)}-{time.strftime('%Y%m%d-%H%M%S')}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if source.exists():
+            os.replace(source, target)
+        self.manager.close()
+        self.manager = ocp.CheckpointManager(self.directory, options=self._options)
+        return target
 
     def latest_step(self) -> int | None:
         """Newest finalised step, or None."""
@@ -131,6 +150,12 @@ class Checkpointer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def read_saved_config(workdir: str | os.PathLike) -> dict | None:
+    """The config a run saved as WORKDIR/config.json (a dict), or None when there is none yet."""
+    path = Path(workdir) / CONFIG_FILE
+    return read_json(path, "run config") if path.is_file() else None
 
 
 def read_run_config(workdir: str | os.PathLike):

@@ -1,20 +1,39 @@
-"""The generic training loop shared by every stage: resume, update, log, evaluate, checkpoint."""
+"""The generic training loop shared by every stage: resume, update, log, evaluate, checkpoint.
+
+What it guarantees (the workdir's side of it is `t2lm_jax.train.workdir`):
+  * one run per workdir: WORKDIR/.lock, a stale lock of a killed process is taken over;
+  * a resumed run has the config it was started with (T2LMError listing the changed fields; the fields of
+    `workdir.RESUMABLE_FIELDS` may change), checked before anything is written;
+  * resume from the newest checkpoint that can be read: an unreadable step is moved to
+    WORKDIR/unreadable_checkpoints/ with a one-line message naming it, and the previous one is used;
+  * SIGINT / SIGTERM stop the run at the end of the current step, save it and raise `TrainingStopped` (a second
+    SIGINT interrupts at once, saving what is consistent);
+  * a NaN or Inf metric (loss, gradient norm, ...) raises `NonFiniteError` naming the step and the metric; a state
+    with a non-finite metric is never saved, so the last good checkpoint stays the newest.
+Messages (restored, saved, stopped) go to the console (stderr) and to metrics.jsonl.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import os
+import signal
+import sys
+import threading
 import time
+from pathlib import Path
 from typing import Any, Callable
 
 import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from t2lm_jax.errors import T2LMError
-from t2lm_jax.train.checkpoint import Checkpointer
+from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
+from t2lm_jax.train.checkpoint import Checkpointer, read_saved_config
 from t2lm_jax.train.logging import MetricsWriter
+from t2lm_jax.train.workdir import WorkdirLock, resume_config_changes
 
 logger = logging.getLogger("t2lm_jax.train")
 
@@ -59,6 +78,52 @@ def _mean(history: list[dict]) -> dict[str, float]:
     return {k: float(np.mean([np.asarray(m[k], np.float64) for m in host if k in m])) for k in keys}
 
 
+def _non_finite(metrics: dict) -> tuple[str, float] | None:
+    """The first scalar metric that is NaN or Inf (name, value), or None."""
+    for name, value in jax.device_get(metrics).items():
+        value = np.asarray(value)
+        if value.size == 1 and np.issubdtype(value.dtype, np.floating) and not np.isfinite(value):
+            return name, float(value)
+    return None
+
+
+class _StopRequests:
+    """SIGINT / SIGTERM handlers for the loop: the first signal asks the loop to stop after the current step; a
+    second SIGINT raises KeyboardInterrupt at once. Handlers are installed only in the main thread."""
+
+    def __init__(self):
+        self.signal_number: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, number, frame):
+        if self.signal_number is not None and number == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signal_number = number
+
+    def __enter__(self) -> "_StopRequests":
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+
+def _check_workdir(workdir: Path) -> bool:
+    """T2LMError unless `workdir` is a folder or can be created; returns whether it had to be created."""
+    if workdir.exists() and not workdir.is_dir():
+        raise T2LMError(f"--workdir {workdir} exists and is not a folder")
+    if workdir.is_dir():
+        return False
+    try:
+        workdir.mkdir(parents=True)
+    except OSError as error:
+        raise T2LMError(f"cannot create --workdir {workdir}: {error.strerror or error}") from None
+    return True
+
+
 def run_training(
     args: Any,
     state: Any,
@@ -71,54 +136,118 @@ def run_training(
 ) -> Any:
     """Trains ``state`` to ``args.total_steps`` updates in ``args.workdir``; returns the final state.
 
-    On start the latest checkpoint in the workdir (if any) replaces ``state`` and training continues from its
-    step; the batch of step s is ``batch_fn(s)`` (put on devices by ``shard_fn`` when given), so a resumed
-    run sees the same data as an uninterrupted one. ``update_fn(state, batch) -> (state, metrics)`` may donate
-    its input. Every ``log_every`` steps the mean of the metrics since the last log is written; every
+    On start the newest readable checkpoint in the workdir (if any) replaces ``state`` and training continues
+    from its step; the batch of step s is ``batch_fn(s)`` (put on devices by ``shard_fn`` when given), so a
+    resumed run sees the same data as an uninterrupted one. ``update_fn(state, batch) -> (state, metrics)`` may
+    donate its input. Every ``log_every`` steps the mean of the metrics since the last log is written; every
     ``eval_every`` steps and at the end ``eval_fn(state)`` (a dict, or None to skip) is written as split
     "eval". Checkpoints every ``checkpoint_every`` steps, keeping ``keep``, and at the end; ``config`` is saved
-    as JSON beside them. KeyboardInterrupt: the current state is saved, then the interrupt is re-raised.
-    Other exceptions propagate without a save (the last periodic checkpoint stays the latest).
+    as JSON beside them and compared with on resume. See the module docstring for the lock, signals and the
+    non-finite guard. Other exceptions propagate without a save (the last periodic checkpoint stays the newest).
     """
     loop = _loop_config(args)
-    workdir = os.fspath(loop.workdir)
-    checkpointer = Checkpointer(
-        workdir, every=loop.checkpoint_every, keep=loop.keep, config=config, async_save=loop.async_checkpointing
-    )
-    writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)
+    workdir = Path(os.fspath(loop.workdir)).absolute()
+    created = _check_workdir(workdir)
+    writer = checkpointer = None
 
     def say(step: int, message: str) -> None:
         logger.info(message)
-        writer.write_message(step, message)
+        tqdm.write(f"[{workdir.name}] {message}", file=sys.stderr)
+        if writer is not None:
+            writer.write_message(step, message)
 
+    lock = WorkdirLock(workdir, announce=lambda message: say(0, message))
     try:
-        latest = checkpointer.latest_step()
-        if latest is not None:
-            state = checkpointer.restore(latest, state)
-            say(latest, f"restored step {latest} from {checkpointer.directory / str(latest)}")
-        start_step = int(jax.device_get(state.step))
-        if start_step >= loop.total_steps:
-            say(start_step, f"step {start_step} ≥ total_steps={loop.total_steps}: nothing to train")
-            return state
-        say(start_step, f"starting at step {start_step} of {loop.total_steps}")
+        lock.acquire()
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                workdir.rmdir()
+        raise
+    try:
+        saved_config = read_saved_config(workdir)
+        if saved_config is not None and config is not None:
+            changes = resume_config_changes(saved_config, config)
+            if changes:
+                shown = "; ".join(changes[:8]) + (f"; and {len(changes) - 8} more" if len(changes) > 8 else "")
+                raise T2LMError(f"--workdir {workdir} holds a run with another config ({shown}); resume it with "
+                                f"its own config or use a new workdir")
+        checkpointer = Checkpointer(workdir, every=loop.checkpoint_every, keep=loop.keep, config=config,
+                                    async_save=loop.async_checkpointing)
+        writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)
+        state = _restore_newest_readable(checkpointer, state, say)
+        return _train(loop, state, update_fn, batch_fn, eval_fn, shard_fn, checkpointer, writer, say)
+    finally:
+        if checkpointer is not None:
+            checkpointer.close()
+        if writer is not None:
+            writer.close()
+        lock.release()
 
-        history: list[dict] = []
-        last_log_time, last_log_step = time.perf_counter(), start_step
-        step = start_step
-        progress = tqdm(
-            total=loop.total_steps, initial=start_step, desc="train", disable=not loop.progress, dynamic_ncols=True
-        )
+
+def _restore_newest_readable(checkpointer: Checkpointer, state: Any, say) -> Any:
+    """The state of the newest checkpoint that restores (unreadable steps moved aside), or `state` in a fresh
+    workdir."""
+    while True:
+        latest = checkpointer.latest_step()
+        if latest is None:
+            return state
+        try:
+            restored = checkpointer.restore(latest, state)
+        except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
+            moved = checkpointer.set_aside(latest)
+            say(latest, f"checkpoint step {latest} cannot be read ({_first_line(error)}); moved it to {moved} "
+                        f"and trying the previous step")
+            continue
+        say(latest, f"restored step {latest} from {checkpointer.directory / str(latest)}")
+        return restored
+
+
+def _first_line(error: BaseException) -> str:
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    text = lines[0] if lines else type(error).__name__
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _train(loop: LoopConfig, state, update_fn, batch_fn, eval_fn, shard_fn, checkpointer: Checkpointer,
+           writer: MetricsWriter, say):
+    start_step = int(jax.device_get(state.step))
+    if start_step >= loop.total_steps:
+        say(start_step, f"step {start_step} ≥ total_steps={loop.total_steps}: nothing to train")
+        return state
+    say(start_step, f"starting at step {start_step} of {loop.total_steps}")
+    history: list[dict] = []
+    last_log_time, last_log_step = time.perf_counter(), start_step
+    step = start_step
+    pending: tuple[int, dict] | None = None  # the previous step's metrics, checked one step behind
+
+    def guard(done: int, metrics: dict) -> None:
+        bad = _non_finite(metrics)
+        if bad is not None:
+            name, value = bad
+            last = checkpointer.latest_step()
+            kept = f"the newest checkpoint is step {last}" if last is not None else "no checkpoint was written"
+            raise NonFiniteError(f"step {done}: {name} is {value} (not finite); stopped without saving that state; "
+                                 f"{kept} in {checkpointer.directory}")
+
+    progress = tqdm(total=loop.total_steps, initial=start_step, desc="train", disable=not loop.progress,
+                    dynamic_ncols=True)
+    with _StopRequests() as stops:
         try:
             for step in range(start_step, loop.total_steps):
                 batch = batch_fn(step)
                 if shard_fn is not None:
                     batch = shard_fn(batch)
                 state, metrics = update_fn(state, batch)
-                history.append(metrics)
                 done = step + 1
+                if pending is not None:
+                    guard(*pending)
+                pending = (done, metrics)
+                history.append(metrics)
                 progress.update(1)
 
                 if loop.log_every and (done % loop.log_every == 0 or done == loop.total_steps):
+                    guard(done, metrics)
                     scalars = _mean(history)
                     now = time.perf_counter()
                     scalars["steps_per_sec"] = (done - last_log_step) / max(now - last_log_time, 1e-9)
@@ -133,27 +262,44 @@ def run_training(
                 if eval_fn is not None and (
                     (loop.eval_every and done % loop.eval_every == 0) or done == loop.total_steps
                 ):
+                    guard(done, metrics)
                     eval_metrics = eval_fn(state)
                     if eval_metrics:
                         writer.write_scalars(done, eval_metrics, split="eval")
 
-                checkpointer.save(done, state)
-        except KeyboardInterrupt:
+                if checkpointer.due(done):
+                    guard(done, metrics)
+                    checkpointer.save(done, state)
+                if stops.signal_number is not None and done < loop.total_steps:
+                    guard(done, metrics)
+                    raise _Stopped(stops.signal_number)
+            if pending is not None:
+                guard(*pending)
+        except (KeyboardInterrupt, _Stopped) as stop:
+            number = stop.signal_number if isinstance(stop, _Stopped) else signal.SIGINT
+            name = signal.Signals(number).name
             if _is_deleted(state):
-                say(step, "interrupted inside an update: no consistent state to save")
-            else:
-                done = int(jax.device_get(state.step))
-                checkpointer.save(done, state, force=True)
-                checkpointer.wait_until_finished()
-                say(done, f"interrupted: saved step {done} to {checkpointer.directory}")
-            raise
+                say(step, f"{name}: interrupted inside an update, no consistent state to save; the newest "
+                          f"checkpoint is step {checkpointer.latest_step()}")
+                raise TrainingStopped(number, checkpointer.latest_step(), f"{name}: stopped") from None
+            done = int(jax.device_get(state.step))
+            if pending is not None and pending[0] == done and _non_finite(pending[1]) is not None:
+                guard(*pending)
+            checkpointer.save(done, state, force=True)
+            checkpointer.wait_until_finished()
+            say(done, f"{name}: saved step {done} to {checkpointer.directory / str(done)}")
+            raise TrainingStopped(number, done, f"{name}: saved step {done} to {checkpointer.directory}") from None
         finally:
             progress.close()
 
-        checkpointer.save(loop.total_steps, state, force=True)
-        checkpointer.wait_until_finished()
-        say(loop.total_steps, f"finished at step {loop.total_steps}; checkpoint in {checkpointer.directory}")
-        return state
-    finally:
-        checkpointer.close()
-        writer.close()
+    checkpointer.save(loop.total_steps, state, force=True)
+    checkpointer.wait_until_finished()
+    say(loop.total_steps, f"finished at step {loop.total_steps}; saved step {loop.total_steps} to "
+                          f"{checkpointer.directory / str(loop.total_steps)}")
+    return state
+
+
+class _Stopped(Exception):
+    def __init__(self, signal_number: int):
+        super().__init__(signal_number)
+        self.signal_number = signal_number
