@@ -199,11 +199,12 @@ def _prompts():
 def cmd_generate() -> None:
     import time
 
-    from t2lm_jax.generate import generate, load_demo_model, write_outputs
+    from t2lm_jax.generate import check_seed, generate, load_demo_model, write_outputs
     from t2lm_jax.models.bundle import load_model
     from t2lm_jax.sampling import SamplingConfig
 
     out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before any work
+    check_seed(FLAGS.seed)
     prompts = _prompts()
     sampling = SamplingConfig(method="greedy" if FLAGS.greedy else "sample", temperature=FLAGS.temperature,
                               top_k=FLAGS.top_k, top_p=FLAGS.top_p)
@@ -242,8 +243,10 @@ def _evaluator():
 
 
 def _seeds() -> list[int]:
+    from t2lm_jax.generate import check_seed
+
     try:
-        seeds = [int(seed) for seed in FLAGS.seeds]
+        seeds = [check_seed(int(seed), "--seeds") for seed in FLAGS.seeds]
     except ValueError:
         raise T2LMError(f"--seeds must be comma-separated integers, got {','.join(FLAGS.seeds)}") from None
     if not seeds:
@@ -323,11 +326,12 @@ def cmd_evaluate() -> None:
         raise T2LMError("--seeds applies to --protocol=families only (the other protocols use --seed)")
     from t2lm_jax.data.humanml3d import HumanML3DDataset
     from t2lm_jax.eval.protocol import BatchGenerator, long_term_protocol, single_action_protocol, write_report
-    from t2lm_jax.generate import load_demo_model
+    from t2lm_jax.generate import check_seed, load_demo_model
     from t2lm_jax.models.bundle import load_model
     from t2lm_jax.sampling import LONG_TERM_METHODS
 
     out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before minutes of work
+    check_seed(FLAGS.seed)
     if not protocols or protocols - {"single", "long"}:
         raise T2LMError(f"--protocol must list single and/or long, or be families alone, got "
                         f"{','.join(FLAGS.protocol)}")

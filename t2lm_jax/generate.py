@@ -131,6 +131,16 @@ def parse_prompts_file(path: str | os.PathLike) -> list[Prompt]:
     return prompts
 
 
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(seed, name: str = "--seed") -> int:
+    """`seed` as an int in 0..2**63 - 1 (what a JAX PRNG key and numpy's generators take); T2LMError otherwise."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= MAX_SEED:
+        raise T2LMError(f"{name} must be an integer in 0..2**63-1, got {seed!r}")
+    return int(seed)
+
+
 def rounded_frames(model: T2LMModel, prompts: Sequence[Prompt]) -> list[int]:
     """Each prompt's length rounded to the nearest multiple of l (halves up); T2LMError for empty text,
     non-integer lengths or lengths outside the model's trained range [min_frames, max_frames]."""
@@ -176,6 +186,7 @@ def generate(model: T2LMModel, prompts: Sequence[Prompt], seed: int = 0, method:
     backbone: the text backbone to embed with (default: the model's, with the on-disk embedding cache)."""
     if method not in METHODS:
         raise T2LMError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    check_seed(seed)
     frames = rounded_frames(model, prompts)
     backbone = backbone or _text_backbone(model.text_backbone)
     text = text_features(backbone, [prompt.text.strip() for prompt in prompts], model.text2code.text_tokens)

@@ -321,3 +321,194 @@ def test_cli_exit_codes_for_stopped_and_non_finite_runs(monkeypatch, capsys):
     assert cli.main(["t2lm", "train"]) == 3
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "step 3: loss is nan" in err
+
+
+# ----------------------------------------------------------------------------------------------------------
+# user errors: one line, exit 2, nothing written
+
+
+def _copy_model(tmp_path) -> Path:
+    import shutil
+
+    from t2lm_jax.generate import DEMO_MODEL_DIR
+
+    folder = tmp_path / "model"
+    shutil.copytree(DEMO_MODEL_DIR, folder)
+    return folder
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "garbage"])
+def test_damaged_safetensors_in_a_model_folder(tmp_path, capsys, damage):
+    folder = _copy_model(tmp_path)
+    path = folder / "text2code.safetensors"
+    data = path.read_bytes()
+    path.write_bytes({"truncated": data[: len(data) // 2], "empty": b"", "garbage": b"not a tensor file" * 9}[damage])
+    code = cli.main(["t2lm", "generate", "--text=a person walks.", "--length=60", f"--model={folder}",
+                     f"--out={tmp_path / 'out'}"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "text2code.safetensors" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_model_json_that_disagrees_with_its_weights(tmp_path, capsys):
+    folder = _copy_model(tmp_path)
+    description = json.loads((folder / "model.json").read_text())
+    description["text2code"]["width"] *= 2
+    for stack in ("h1", "h2"):
+        description["text2code"][stack]["width"] *= 2
+    (folder / "model.json").write_text(json.dumps(description))
+    code = cli.main(["t2lm", "generate", "--text=a person walks.", "--length=60", f"--model={folder}",
+                     f"--out={tmp_path / 'out'}"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "text2code.safetensors" in err and "shape" in err, err
+    description = json.loads((folder / "model.json").read_text())
+    description["text2code"]["width"] //= 2
+    for stack in ("h1", "h2"):
+        description["text2code"][stack]["width"] //= 2
+    description["vqvae"]["model"]["width"] = 64
+    (folder / "model.json").write_text(json.dumps(description))
+    code = cli.main(["t2lm", "generate", "--text=a person walks.", "--length=60", f"--model={folder}",
+                     f"--out={tmp_path / 'out'}"])
+    err = capsys.readouterr().err
+    assert code == 2 and "vqvae.safetensors" in err and "shape" in err, err
+
+
+@pytest.mark.parametrize("seed", [2**63, -1])
+def test_seeds_out_of_range(tmp_path, capsys, seed):
+    code = cli.main(["t2lm", "generate", "--text=a person walks.", "--length=60", f"--seed={seed}",
+                     f"--out={tmp_path / 'out'}"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--seed" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_damaged_cache_shard_is_rebuilt_with_a_warning(tmp_path):
+    from t2lm_jax.text.cache import EmbeddingCache
+
+    class Backbone:
+        name, dim, weights_hash, calls = "toy", 3, "abc123", 0
+
+        def embed(self, texts, batch_size=64):
+            Backbone.calls += 1
+            return np.array([[len(t), 1.0, 2.0] for t in texts], np.float32)
+
+    cache = EmbeddingCache(tmp_path)
+    first = cache.embed(Backbone(), ["walk", "run fast"])
+    shard = next(cache.folder("toy", "abc123").glob("shard-*.npz"))
+    shard.write_bytes(b"PK\x03\x04 half a zip file")
+    with pytest.warns(RuntimeWarning, match="damaged"):
+        again = EmbeddingCache(tmp_path).embed(Backbone(), ["walk", "run fast"])
+    np.testing.assert_array_equal(first, again)
+    assert Backbone.calls == 2 and not shard.exists()
+
+
+def test_non_finite_joints_and_features_name_the_frame(tmp_path):
+    from t2lm_jax.motion.representation import features_to_joints, joints_to_features
+
+    joints = np.random.default_rng(0).standard_normal((30, 22, 3)).astype(np.float32)
+    joints[7, 13, 1] = np.nan
+    with pytest.raises(T2LMError, match="frame 7, joint 13"):
+        joints_to_features(joints)
+    features = np.zeros((12, 263), np.float32)
+    features[4, 100] = np.inf
+    with pytest.raises(T2LMError, match="frame 4, channel 100"):
+        features_to_joints(features)
+
+
+def test_a_5000_deep_bvh_hierarchy_is_refused(tmp_path):
+    from t2lm_jax.motion import read_bvh
+
+    lines = ["HIERARCHY", "ROOT Hips", "{", "OFFSET 0 0 0",
+             "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for index in range(5000):
+        lines += [f"JOINT j{index}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["}"] * 5001 + ["MOTION", "Frames: 1", "Frame Time: 0.05", " ".join(["0"] * (6 + 3 * 5000))]
+    path = tmp_path / "deep.bvh"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(T2LMError, match="nested more than"):
+        read_bvh(path)
+
+
+def test_output_folders_that_are_not_writable(tmp_path, monkeypatch):
+    import t2lm_jax.files as files
+
+    monkeypatch.setattr(files.os, "access", lambda path, mode: False)  # as if read-only (root bypasses modes)
+    with pytest.raises(T2LMError, match="not writable"):
+        check_output_folder(tmp_path / "new")
+
+
+def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, capsys):
+    from t2lm_jax.data.starter_corpus import build_starter_corpus
+
+    root = tmp_path / "starter"
+    build_starter_corpus(root, seed=3, size=16, transitions=0, deepmimic=False, progress=False)
+    workdir = tmp_path / "run"
+    code = cli.main(["t2lm", "train", f"--config={REPO / 'experiments/configs/vqvae.py'}:tiny",
+                     f"--workdir={workdir}", f"--config.data.root={root}", "--config.optim.lr=nan",
+                     "--config.data.batch_size=4", "--config.data.val_items=4", "--config.model.width=16",
+                     "--config.model.code_dim=16", "--config.train.total_steps=4", "--config.train.progress=False"])
+    err = capsys.readouterr().err
+    assert code == 3 and "not finite" in err and "Traceback" not in err, err
+    with Checkpointer(workdir) as checkpointer:
+        assert checkpointer.all_steps() == []
+
+
+# ----------------------------------------------------------------------------------------------------------
+# property tests: any bytes give a result or one T2LMError, nothing else
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_VALID_BVH = """HIERARCHY
+ROOT Hips
+{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT Spine
+\t{
+\t\tOFFSET 0 10 0
+\t\tCHANNELS 3 Zrotation Xrotation Yrotation
+\t\tEnd Site
+\t\t{
+\t\t\tOFFSET 0 10 0
+\t\t}
+\t}
+}
+MOTION
+Frames: 2
+Frame Time: 0.033333
+0 90 0 0 0 0 0 0 0
+1 90 0 5 0 0 10 0 0
+"""
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.binary(max_size=400))
+def test_prompt_parser_on_random_bytes(tmp_path, data):
+    from t2lm_jax.generate import parse_prompts_file
+
+    for suffix in (".txt", ".json"):
+        path = tmp_path / f"prompts{suffix}"
+        path.write_bytes(data)
+        try:
+            prompts = parse_prompts_file(path)
+        except T2LMError:
+            continue
+        assert prompts and all(isinstance(p.text, str) and isinstance(p.frames, int) for p in prompts)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.one_of(
+    st.binary(max_size=300),
+    st.tuples(st.integers(0, len(_VALID_BVH)), st.integers(0, len(_VALID_BVH)), st.binary(max_size=8)).map(
+        lambda cut: _VALID_BVH.encode()[: cut[0]] + cut[2] + _VALID_BVH.encode()[cut[1]:])))
+def test_bvh_reader_on_random_and_mutated_files(tmp_path, data):
+    from t2lm_jax.motion import read_bvh
+
+    path = tmp_path / "clip.bvh"
+    path.write_bytes(data)
+    try:
+        mocap = read_bvh(path)
+    except T2LMError:
+        return
+    assert np.isfinite(mocap.joints).all() and mocap.joints.shape[1] == len(mocap.names)

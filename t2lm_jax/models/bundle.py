@@ -29,7 +29,7 @@ from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import read_json, staged_folder
 from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models.quantizer import QuantizerConfig
-from t2lm_jax.models.text2code import Text2CodeConfig
+from t2lm_jax.models.text2code import Text2CodeConfig, init_text2code
 from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
 
 BUNDLE_FORMAT = "t2lm_jax.model/1"
@@ -73,6 +73,34 @@ class T2LMModel:
 def _flatten(tree: Mapping, prefix: str) -> dict[str, np.ndarray]:
     flat = traverse_util.flatten_dict(jax.device_get(dict(tree)), sep="/")
     return {f"{prefix}/{key}": np.ascontiguousarray(np.asarray(value, np.float32)) for key, value in flat.items()}
+
+
+def _read_tensors(path: Path) -> dict[str, np.ndarray]:
+    """The tensors of a safetensors file; T2LMError naming the file when it is missing, truncated or not one."""
+    try:
+        return load_file(str(path))
+    except FileNotFoundError:
+        raise T2LMError(f"{path.parent}: {path.name} is missing") from None
+    except Exception as error:  # noqa: BLE001 - safetensors raises its own error types for damaged files
+        raise T2LMError(f"{path} cannot be read as safetensors ({str(error).splitlines()[0] if str(error) else type(error).__name__}); "
+                        f"the file is damaged or truncated") from None
+
+
+def _check_shapes(flat: Mapping[str, np.ndarray], expected, prefix: str, path: Path, what: str) -> None:
+    """T2LMError naming the tensor unless `flat` ("prefix/..." keys) holds exactly the leaves of the pytree of
+    ShapeDtypeStructs `expected`, shape for shape (model.json and the weights must describe the same model)."""
+    want = {f"{prefix}/{key}": tuple(leaf.shape)
+            for key, leaf in traverse_util.flatten_dict(dict(expected), sep="/").items()}
+    have = {key: tuple(value.shape) for key, value in flat.items() if key.startswith(prefix + "/")}
+    missing, unexpected = sorted(set(want) - set(have)), sorted(set(have) - set(want))
+    if missing or unexpected:
+        detail = (f"missing {missing[0]}" if missing else f"unexpected {unexpected[0]}") + (
+            f" ({len(missing)} missing, {len(unexpected)} unexpected tensors)")
+        raise T2LMError(f"{path}: the tensors do not match the {what} that model.json describes: {detail}")
+    for key, shape in sorted(want.items()):
+        if have[key] != shape:
+            raise T2LMError(f"{path}: tensor {key} has shape {list(have[key])} but model.json's {what} needs "
+                            f"{list(shape)}")
 
 
 def _unflatten(flat: Mapping[str, np.ndarray], prefix: str) -> dict:
@@ -139,17 +167,29 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
         text2code = Text2CodeConfig.from_mapping(description["text2code"])
     except (KeyError, TypeError) as error:
         raise T2LMError(f"{description_path}: bad text2code config ({error})") from None
-    vqvae_arrays = load_file(str(folder / VQVAE_FILE))
+    vqvae_arrays = _read_tensors(folder / VQVAE_FILE)
     for key in ("codebooks", "normalization/mean", "normalization/std"):
         if key not in vqvae_arrays:
             raise T2LMError(f"{folder / VQVAE_FILE}: has no tensor {key!r}")
+    expected_params, expected_extra = jax.eval_shape(vqvae.init, jax.random.PRNGKey(0))
+    _check_shapes(vqvae_arrays, {k: v for k, v in expected_params.items() if k != "codebooks"}, "params",
+                  folder / VQVAE_FILE, "VQ-VAE")
+    books = vqvae.codebooks(expected_params, expected_extra).shape
+    dim = vqvae.model.input_dim
+    for key, shape in (("codebooks", books), ("normalization/mean", (dim,)), ("normalization/std", (dim,))):
+        if tuple(vqvae_arrays[key].shape) != tuple(shape):
+            raise T2LMError(f"{folder / VQVAE_FILE}: tensor {key} has shape {list(vqvae_arrays[key].shape)} but "
+                            f"model.json's VQ-VAE needs {list(shape)}")
     params = _unflatten(vqvae_arrays, "params")
     codebooks = jnp.asarray(vqvae_arrays["codebooks"])
     if vqvae.quantizer.ema:
         extra = {"quantizer": {"codebooks": codebooks}}
     else:
         params["codebooks"], extra = codebooks, {}
-    text2code_params = _unflatten(load_file(str(folder / TEXT2CODE_FILE)), "params")
+    text2code_arrays = _read_tensors(folder / TEXT2CODE_FILE)
+    expected = jax.eval_shape(lambda key: init_text2code(text2code, key), jax.random.PRNGKey(0))["params"]
+    _check_shapes(text2code_arrays, expected, "params", folder / TEXT2CODE_FILE, "text-to-code model")
+    text2code_params = _unflatten(text2code_arrays, "params")
     frames = description.get("frames", {})
     return T2LMModel(vqvae=vqvae, vqvae_params=params, vqvae_extra=extra, text2code=text2code,
                      text2code_params=text2code_params, mean=vqvae_arrays["normalization/mean"],

@@ -206,6 +206,10 @@ def _parse_float(tokens: _Tokens, what: str) -> float:
     return value
 
 
+# Deeper nesting than this is refused (real skeletons are a few dozen joints deep; the parser recurses per level).
+MAX_HIERARCHY_DEPTH = 256
+
+
 class _HierarchyBuilder:
     def __init__(self, tokens: _Tokens):
         self.tokens = tokens
@@ -216,9 +220,12 @@ class _HierarchyBuilder:
         self.end_site: list[bool] = []
         self.lines: list[int] = []
 
-    def parse_block(self, kind: str, name: str, lineno: int, parent: int) -> None:
-        """Parses `{ ... }` of a ROOT, JOINT or End Site whose keyword was on `lineno`."""
+    def parse_block(self, kind: str, name: str, lineno: int, parent: int, depth: int = 0) -> None:
+        """Parses `{ ... }` of a ROOT, JOINT or End Site whose keyword was on `lineno` (`depth` joints deep)."""
         tokens = self.tokens
+        if depth > MAX_HIERARCHY_DEPTH:
+            raise tokens.error(lineno, f"the hierarchy is nested more than {MAX_HIERARCHY_DEPTH} joints deep "
+                                       f"(no body skeleton is); is this a BVH file?")
         index = len(self.names)
         self.names.append(name)
         self.parents.append(parent)
@@ -273,14 +280,14 @@ class _HierarchyBuilder:
             elif keyword == "JOINT":
                 if kind == "End Site":
                     raise tokens.error(tok_line, f"{label} cannot have child joints")
-                self._child("JOINT", tok_line, index)
+                self._child("JOINT", tok_line, index, depth + 1)
             elif keyword == "END":
                 if kind == "End Site":
                     raise tokens.error(tok_line, f"{label} cannot have child joints")
                 site, site_line = tokens.next("'Site' after 'End'")
                 if site.upper() != "SITE":
                     raise tokens.error(site_line, f"expected 'End Site', got 'End {site}'")
-                self.parse_block("End Site", self._end_name(self.names[index]), tok_line, index)
+                self.parse_block("End Site", self._end_name(self.names[index]), tok_line, index, depth + 1)
             elif keyword == "ROOT":
                 raise tokens.error(tok_line, f"ROOT inside {label} (opened at line {lineno}); "
                                              "unbalanced braces?")
@@ -295,14 +302,14 @@ class _HierarchyBuilder:
             else:
                 raise tokens.error(lineno, f"{label} has no CHANNELS")
 
-    def _child(self, kind: str, lineno: int, parent: int) -> None:
+    def _child(self, kind: str, lineno: int, parent: int, depth: int = 0) -> None:
         name_tokens = self.tokens.rest_of_line(lineno)
         if not name_tokens:
             raise self.tokens.error(lineno, f"{kind} without a name")
         name = " ".join(name_tokens)
         if any(n == name and not e for n, e in zip(self.names, self.end_site)):
             raise self.tokens.error(lineno, f"joint name {name!r} used twice")
-        self.parse_block(kind, name, lineno, parent)
+        self.parse_block(kind, name, lineno, parent, depth)
 
     def _end_name(self, parent_name: str) -> str:
         name, number = f"{parent_name}_end", 1

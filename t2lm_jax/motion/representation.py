@@ -115,6 +115,23 @@ def _check_joints(joints, skeleton: Skeleton):
         )
     if joints.shape[-3] < 2:
         raise T2LMError(f"joints need at least 2 frames, got {joints.shape[-3]}")
+    _check_finite_values(joints, "joints", "joint")
+
+
+def _check_finite_values(values, what: str, unit: str) -> None:
+    """T2LMError naming the first frame (and joint / channel) holding NaN or Inf; concrete arrays only (inside
+    jit the values are unknown, and nothing is checked)."""
+    if isinstance(values, jax.core.Tracer):
+        return
+    finite = np.isfinite(np.asarray(values))
+    if finite.all():
+        return
+    where = tuple(int(i) for i in np.argwhere(~finite)[0])
+    # [..., T, J, 3] for joints, [..., T, D] for features
+    frame, index = (where[-3], where[-2]) if unit == "joint" else (where[-2], where[-1])
+    batch = f"sequence {where[:-3] if unit == 'joint' else where[:-2]}, " if len(where) > (3 if unit == "joint" else 2) else ""
+    count = int((~finite).sum())
+    raise T2LMError(f"{what}: {batch}frame {frame}, {unit} {index} is not finite (NaN or Inf; {count} bad values)")
 
 
 @functools.partial(jax.jit, static_argnames=("skeleton",))
@@ -277,6 +294,7 @@ def features_to_joints(features, joints_num: int = 22, length_bucket: int | None
     if not xp.issubdtype(features.dtype, xp.floating):
         features = features.astype(xp.float32)
     num_frames = features.shape[-2] if features.ndim >= 2 else 0
+    _check_finite_values(features, "features", "channel")
     if length_bucket and features.ndim >= 2:
         padded = -(-num_frames // length_bucket) * length_bucket
         if padded > num_frames:

@@ -16,6 +16,7 @@ import os
 import re
 import tempfile
 import uuid
+import warnings
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
 
@@ -104,15 +105,21 @@ class _Folder:
             try:
                 with np.load(shard, allow_pickle=False) as data:
                     keys, embeddings = data["keys"], data["embeddings"]
+                problem = None
+                if embeddings.ndim != 2 or embeddings.shape != (len(keys), self.dim):
+                    problem = f"embeddings of shape {embeddings.shape}, expected ({len(keys)}, {self.dim})"
+                elif not np.all(np.isfinite(embeddings)):
+                    problem = "non-finite embeddings"
             except FileNotFoundError:  # compacted away by another process meanwhile
                 continue
-            except (OSError, ValueError, KeyError) as error:
-                raise T2LMError(f"text-embedding cache shard {shard} is unreadable ({error}); delete it") from None
-            if embeddings.ndim != 2 or embeddings.shape != (len(keys), self.dim):
-                raise T2LMError(
-                    f"text-embedding cache shard {shard} holds embeddings of shape {embeddings.shape}, "
-                    f"expected ({len(keys)}, {self.dim}); delete it"
-                )
+            except Exception as error:  # noqa: BLE001 - zip, pickle-free npy and key errors of a damaged file
+                problem = f"unreadable: {str(error).splitlines()[0] if str(error) else type(error).__name__}"
+            if problem is not None:
+                # Derived data: drop the shard; its texts are embedded again when next needed.
+                warnings.warn(f"text-embedding cache shard {shard} is damaged ({problem}); removed it, its "
+                              f"embeddings will be computed again", RuntimeWarning, stacklevel=2)
+                shard.unlink(missing_ok=True)
+                continue
             for key, vector in zip(keys.tolist(), embeddings):
                 self.vectors[key] = vector
             self.shards.add(shard.name)
