@@ -137,3 +137,42 @@ def test_bad_arguments(case):
         reconstruction_loss(pred, target, mean, std, weights={"joint": 1.0})
     with pytest.raises(T2LMError):
         reconstruction_loss(pred[..., :100], target[..., :100], mean[:100], std[:100])
+
+
+def _np_root_path(features):
+    """Heading (2 x the running sum of channel 0, frame 0 at zero) and the root x, z path: each step's
+    root-frame velocity (channels 1, 2 of the previous frame) rotated by the heading about +Y, summed."""
+    batch, frames, _ = features.shape
+    half = np.concatenate([np.zeros((batch, 1)), np.cumsum(features[:, :-1, 0], axis=1)], axis=1)
+    path = np.zeros((batch, frames, 3))
+    path[..., 0] = 2.0 * half
+    for b in range(batch):
+        x = z = 0.0
+        for t in range(1, frames):
+            c, s = np.cos(2.0 * half[b, t]), np.sin(2.0 * half[b, t])
+            vx, vz = features[b, t - 1, 1], features[b, t - 1, 2]
+            x, z = x + c * vx - s * vz, z + s * vx + c * vz
+            path[b, t, 1:] = x, z
+    return path
+
+
+def test_trajectory_term_matches_numpy():
+    rng = np.random.default_rng(4)
+    batch, frames, dim = 3, 20, 263
+    mean = (0.1 * rng.standard_normal(dim)).astype(np.float32)
+    std = (0.5 + rng.random(dim)).astype(np.float32)
+    pred = (0.3 * rng.standard_normal((batch, frames, dim))).astype(np.float32)
+    target = (0.3 * rng.standard_normal((batch, frames, dim))).astype(np.float32)
+    loss, metrics = reconstruction_loss(pred, target, mean, std, weights={"features": 0.0, "joints": 0.0,
+                                                                          "velocity": 0.0, "trajectory": 2.0})
+    expected = np.mean((_np_root_path(pred * std + mean) - _np_root_path(target * std + mean)) ** 2)
+    np.testing.assert_allclose(metrics["trajectory"], expected, rtol=1e-5)
+    np.testing.assert_allclose(loss, 2.0 * expected, rtol=1e-5)
+    # a turn decoded 14 % short: the integrated heading error grows along the window
+    turn = np.zeros((1, frames, dim), np.float32)
+    turn[..., 0] = 0.04
+    short = turn.copy()
+    short[..., 0] = 0.04 * 0.86
+    _, metrics = reconstruction_loss(short, turn, np.zeros(dim), np.ones(dim))
+    half = 0.04 * 0.14 * np.arange(frames)
+    np.testing.assert_allclose(metrics["trajectory"], np.mean((2 * half) ** 2) / 3, rtol=1e-5)

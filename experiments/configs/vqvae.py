@@ -59,6 +59,9 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     # Mean squared error of root-aligned joint positions (m²; the body pose without the root trajectory):
     # keeps rare poses (one raised arm) from collapsing to the common one under L1. 0: T2M-GPT's loss.
     config.loss.pose = 0.0
+    # Mean squared error of the root's integrated heading (rad) and x, z path (m): keeps turns from shrinking
+    # (360 degrees decoded as 310) when small per-frame errors of the rotation velocity add up. 0: off.
+    config.loss.trajectory = 0.0
 
     config.optim = ml_collections.ConfigDict()
     config.optim.lr = 2e-4

@@ -9,6 +9,11 @@ Terms (each a masked mean of an elementwise L1 or smooth-L1):
             rare pose reconstructed as the common one (a raised arm decoded hanging: 0.3 m at the wrist)
             costs no more per unit than a 2 cm error elsewhere and such modes collapse; the square weighs
             it 200x more. Default weight 0 (the T2M-GPT loss);
+  trajectory  the mean squared error of the root's path: its heading (radians, the running sum of the root
+            rotation velocity, x2 for HumanML3D's half angles) and its x, z position (metres), both integrated
+            over the window by `recover_root`. A small per-frame shrinkage of the rotation velocity (under L1,
+            towards the common "no turn") adds up to a turn of 360 degrees decoded as 310; the integrated error
+            is what a viewer sees. Default weight 0;
   velocity  `velocity_source`:
             "local_velocity" (default): the local-velocity channels [4+9(J-1) : 4+9(J-1)+3J] of the
               normalised features (unitless, like the features term);
@@ -32,9 +37,9 @@ import chex
 import jax.numpy as jnp
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.motion.representation import FeatureLayout, features_to_joints
+from t2lm_jax.motion.representation import FeatureLayout, features_to_joints, recover_root, root_half_angles
 
-DEFAULT_WEIGHTS = {"features": 1.0, "joints": 1.0, "velocity": 0.5, "pose": 0.0}
+DEFAULT_WEIGHTS = {"features": 1.0, "joints": 1.0, "velocity": 0.5, "pose": 0.0, "trajectory": 0.0}
 VELOCITY_SOURCES = ("local_velocity", "joints", "t2m_gpt")
 
 
@@ -65,6 +70,13 @@ def _norm(vectors):
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, squared, 1.0)), 0.0)
 
 
+def _root_path(features):
+    """[..., T, 3]: the root's heading (radians) and its x, z position (metres) from de-normalised features."""
+    _, position = recover_root(features)
+    heading = 2.0 * root_half_angles(features)  # unwrapped: a full turn is 2 pi
+    return jnp.stack([heading, position[..., 0], position[..., 2]], axis=-1)
+
+
 def reconstruction_loss(
     pred_norm,
     target_norm,
@@ -80,7 +92,7 @@ def reconstruction_loss(
     """(loss, metrics) for normalised predicted and target features [B, T, D].
 
     `mean`, `std`: [D] statistics the features were normalised with. `weights`: dict with keys
-    features, joints, velocity, pose (missing keys take `DEFAULT_WEIGHTS`). `kind`: "l1" or "smooth_l1"
+    features, joints, velocity, pose, trajectory (missing keys take `DEFAULT_WEIGHTS`). `kind`: "l1" or "smooth_l1"
     (with `beta`). `mask`: [B, T] or None. Jit with `joints_num`, `kind`, `velocity_source` static.
     """
     layout = FeatureLayout(joints_num)
@@ -113,6 +125,8 @@ def reconstruction_loss(
     pred_local = pred_joints - pred_joints[..., :1, :]
     target_local = target_joints - target_joints[..., :1, :]
     pose_term = masked_mean(jnp.square(pred_local - target_local), mask)
+    trajectory_term = masked_mean(jnp.square(_root_path(pred_norm * std + mean) - _root_path(target_norm * std + mean)),
+                                  mask)
 
     if velocity_source == "joints":
         step_mask = None if mask is None else mask[:, 1:] * mask[:, :-1]
@@ -124,7 +138,8 @@ def reconstruction_loss(
         velocity_term = term(pred_norm[..., channels], target_norm[..., channels], mask)
 
     loss = (weights["features"] * features_term + weights["joints"] * joints_term
-            + weights["velocity"] * velocity_term + weights["pose"] * pose_term)
+            + weights["velocity"] * velocity_term + weights["pose"] * pose_term
+            + weights["trajectory"] * trajectory_term)
 
     distance = _norm(pred_joints - target_joints)  # [B, T, J]
     aligned_distance = _norm(pred_local - target_local)
@@ -134,6 +149,7 @@ def reconstruction_loss(
         "joints": joints_term,
         "velocity": velocity_term,
         "pose": pose_term,
+        "trajectory": trajectory_term,
         "mpjpe_mm": 1000.0 * masked_mean(distance, mask),
         "mpjpe_root_aligned_mm": 1000.0 * masked_mean(aligned_distance, mask),
     }

@@ -259,17 +259,24 @@ def _joints_to_features(joints, skeleton: Skeleton, contact_threshold: float | N
     return features
 
 
+def root_half_angles(features):
+    """[..., T]: the root heading as HumanML3D stores it, in half angles (radians): the running sum of the
+    per-frame steps of channel 0, frame 0 at zero, not wrapped (a full turn is pi)."""
+    features = rot._float(features)
+    rot_velocity = features[..., 0]
+    angle = jnp.concatenate([jnp.zeros_like(rot_velocity[..., :1]), rot_velocity[..., :-1]], axis=-1)
+    return jnp.cumsum(angle, axis=-1)
+
+
 def recover_root(features):
     """Root rotation quaternions [..., T, 4] and root positions [..., T, 3] from features.
 
     HumanML3D's `recover_root_rot_pos`: the heading is the running sum of the stored half-angle
-    steps (frame 0 at zero), root xz the running sum of the velocities rotated back to the world,
-    root y the stored height.
+    steps (frame 0 at zero, `root_half_angles`), root xz the running sum of the velocities rotated back
+    to the world, root y the stored height.
     """
     features = rot._float(features)
-    rot_velocity = features[..., 0]
-    angle = jnp.concatenate([jnp.zeros_like(rot_velocity[..., :1]), rot_velocity[..., :-1]], axis=-1)
-    angle = jnp.cumsum(angle, axis=-1)
+    angle = root_half_angles(features)
     zero = jnp.zeros_like(angle)
     root_quat = jnp.stack([jnp.cos(angle), zero, jnp.sin(angle), zero], axis=-1)
     velocity = features[..., :-1, 1:3]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import logging
 import os
 import signal
@@ -177,6 +178,11 @@ def run_training(
         writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)
         state = _restore_newest_readable(checkpointer, state, say)
         return _train(loop, state, update_fn, batch_fn, eval_fn, shard_fn, checkpointer, writer, say)
+    except OSError as error:
+        if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS):  # the workdir cannot take more
+            raise T2LMError(f"cannot write to --workdir {workdir}: {error.strerror or error}; the newest "
+                            f"checkpoint is step {checkpointer.latest_step() if checkpointer else None}") from None
+        raise
     finally:
         if checkpointer is not None:
             checkpointer.close()

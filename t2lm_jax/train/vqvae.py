@@ -73,7 +73,8 @@ def _book_metrics(prefix: str, values) -> dict:
 def _reconstruction(vqvae: VQVAE, mean, std, config):
     """reconstruction_loss(pred, target) with the config's weights and kind, for this model's features."""
     weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity,
-               "pose": config.loss.get("pose", 0.0)}  # runs from before the term existed: 0
+               "pose": config.loss.get("pose", 0.0),  # runs from before these terms existed: 0
+               "trajectory": config.loss.get("trajectory", 0.0)}
     return functools.partial(reconstruction_loss, mean=jnp.asarray(mean), std=jnp.asarray(std),
                              joints_num=(vqvae.model.input_dim + 1) // 12, weights=weights, kind=config.loss.kind)
 

@@ -8,7 +8,8 @@ that run is known to be gone).
 `resume_config_changes(saved, config)` lists the fields whose values differ between the config a run saved
 (WORKDIR/config.json) and the one it is resumed with, leaving out the fields that are safe to change on resume
 (`RESUMABLE_FIELDS`: how long to train, how often to log / evaluate / checkpoint, progress display, where the
-data and caches live).
+data and caches live) and the fields added to the config files since the run started that are at their "off"
+value (0, False, empty: the behaviour the run had).
 """
 
 from __future__ import annotations
@@ -127,6 +128,8 @@ def resume_config_changes(saved: Any, config: Any) -> list[str]:
     for name in sorted(set(old) | set(new)):
         if name in RESUMABLE_FIELDS:
             continue
+        if name not in old and new[name] in (0, 0.0, False, None, "", []):
+            continue  # a field added since the run started, at its "off" value: the run's behaviour
         before, after = old.get(name, "(absent)"), new.get(name, "(absent)")
         if before != after:
             changes.append(f"{name}: {before!r} → {after!r}")
