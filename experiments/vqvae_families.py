@@ -4,7 +4,8 @@
         [--out=experiments/results/vqvae_families.md]
 
 Each positional argument is a `t2lm train --config=experiments/configs/vqvae.py` workdir (newest checkpoint, or
-DIR@STEP) or a model folder (`t2lm export`); one table per argument (`t2lm_jax.eval.reconstruction`).
+DIR@STEP) or a model folder (`t2lm export`); one table per argument (`t2lm_jax.eval.reconstruction`). With
+--judge the family detectors also judge every reconstruction against its true params.
 """
 
 from __future__ import annotations
@@ -40,12 +41,14 @@ def main() -> None:
     parser.add_argument("--data", default="data/starter")
     parser.add_argument("--split", default="val")
     parser.add_argument("--out", default=None, help="also write the tables to this markdown file")
+    parser.add_argument("--judge", action="store_true",
+                        help="also run the family detectors on the reconstructions (t2lm_jax.eval.families)")
     args = parser.parse_args()
     sections = []
     for source in args.sources:
         started = time.perf_counter()
         vqvae, params, extra, mean, std, description = load(source)
-        rows = family_reconstruction(vqvae, params, extra, mean, std, args.data, args.split)
+        rows = family_reconstruction(vqvae, params, extra, mean, std, args.data, args.split, judge=args.judge)
         table = reconstruction_markdown(rows)
         section = (f"### {description}\n\nsplit `{args.split}` of `{args.data}`, whole motions, errors in mm "
                    f"({time.perf_counter() - started:.1f} s)\n\n{table}\n")

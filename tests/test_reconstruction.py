@@ -97,3 +97,19 @@ def test_missing_split_and_motion_files_are_named(folder, tmp_path):
     (tmp_path / "val.txt").write_text("nope\n")
     with pytest.raises(T2LMError, match="nope.npy"):
         family_reconstruction(_StandIn(), None, None, np.zeros(263), np.ones(263), tmp_path, "val")
+
+
+def test_the_detectors_judge_reconstructions_against_the_true_params(folder):
+    root, ids, families = folder
+    mean, std = np.zeros(263, np.float32), np.ones(263, np.float32)
+    rows = family_reconstruction(_StandIn(), None, None, mean, std, root, "val", judge=True)
+    assert rows["failures"] == [] and rows["all"]["detected"] == 1.0  # an exact reconstruction passes
+
+    class Frozen(_StandIn):
+        def decode(self, params, extra, codes):  # every frame the first one: nothing happens
+            return codes[:, :1].repeat(codes.shape[1], axis=1)
+
+    frozen = family_reconstruction(Frozen(), None, None, mean, std, root, "val", judge=True)
+    assert frozen["all"]["detected"] == 0.0 and len(frozen["failures"]) == 3
+    table = reconstruction_markdown(frozen)
+    assert "detectors pass" in table and "Reconstructions the detectors fail" in table

@@ -10,6 +10,9 @@ Per motion (its first floor(T / l) * l frames, whole, no cropping), with joints 
   wrist_mm          root-aligned error of the two wrists, averaged
   worst_wrist_mm    root-aligned error of the worse of the two wrists (a one-arm motion's moving arm)
   ankle_mm / worst_ankle_mm   the same for the ankles
+  detected          with judge=True, for procedural motions: the share whose reconstruction the family detectors
+                    (`t2lm_jax.eval.families.judge`) pass with every attribute of the true params, i.e. what the
+                    best text-to-code model could reach through this VQ-VAE
 Rows are the mean over the motions of each family (metadata.json's "family"; motions without one are
 grouped by their "source"), plus "all".
 """
@@ -47,9 +50,12 @@ def joint_errors(target: np.ndarray, recon: np.ndarray) -> dict:
             "ankle_mm": ankles.mean(), "worst_ankle_mm": ankles.max()}
 
 
-def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path, split: str = "val") -> dict:
-    """{family: {"motions": n, <FAMILY_ERROR_KEYS>: mean}} over the motions of `split` (see the module
-    docstring), plus "all"."""
+def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path, split: str = "val",
+                          judge: bool = False) -> dict:
+    """{family: {"motions": n, <FAMILY_ERROR_KEYS>: mean[, "detected": share]}} over the motions of `split`
+    (see the module docstring), plus "all"; with judge, also "failures": [(motion id, family, reason)]."""
+    from t2lm_jax.eval import families as detectors
+
     root = Path(data_root)
     split_file = root / f"{split}.txt"
     if not split_file.is_file():
@@ -60,6 +66,7 @@ def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path
     mean, std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
     reconstruct = jax.jit(lambda features: vqvae.decode(params, extra, vqvae.encode(params, extra, features)))
     per_family: dict[str, list[dict]] = {}
+    failures: list[tuple[str, str, str]] = []
     for motion_id in split_file.read_text().split():
         path = root / "new_joint_vecs" / f"{motion_id}.npy"
         if not path.is_file():
@@ -71,9 +78,15 @@ def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path
         raw = raw[:frames]
         normalized = jnp.asarray(((raw - mean) / std)[None])
         recon = np.asarray(reconstruct(normalized))[0] * std + mean
-        errors = joint_errors(np.asarray(features_to_joints(raw)), np.asarray(features_to_joints(recon)))
+        recon_joints = np.asarray(features_to_joints(recon))
+        errors = joint_errors(np.asarray(features_to_joints(raw)), recon_joints)
         info = metadata.get(motion_id, {})
         family = info.get("family") or info.get("source") or "unlabelled"
+        if judge and info.get("source") == "procedural" and family in detectors.FAMILIES:
+            verdict = detectors.judge(recon_joints, family, detectors.expected_from_params(family, info["params"]))
+            errors["detected"] = float(verdict.passed)
+            if not verdict.passed:
+                failures.append((motion_id, family, verdict.reason))
         per_family.setdefault(family, []).append(errors)
     if not per_family:
         raise T2LMError(f"{split_file}: no motion of at least {frames_per_code} frames")
@@ -82,15 +95,31 @@ def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path
     for family, items in sorted(per_family.items()) + [("all", everything)]:
         rows[family] = {"motions": len(items), **{key: float(np.mean([e[key] for e in items]))
                                                    for key in FAMILY_ERROR_KEYS}}
+        judged = [e["detected"] for e in items if "detected" in e]
+        if judge and judged:
+            rows[family]["detected"] = float(np.mean(judged))
+    if judge:
+        rows["failures"] = failures
     return rows
 
 
 def reconstruction_markdown(rows: Mapping[str, Mapping[str, float]]) -> str:
-    """A markdown table of `family_reconstruction` rows (millimetres)."""
-    header = ("| family | motions | MPJPE | root-aligned | wrists | worse wrist | ankles | worse ankle |\n"
-              "|---|---|---|---|---|---|---|---|")
+    """A markdown table of `family_reconstruction` rows (millimetres; with judge, the detectors' pass rate on the
+    reconstructions and the failures below the table)."""
+    judged = any("detected" in row for name, row in rows.items() if name != "failures")
+    header = ("| family | motions | MPJPE | root-aligned | wrists | worse wrist | ankles | worse ankle |"
+              + (" detectors pass |" if judged else "") + "\n|---|---|---|---|---|---|---|---|"
+              + ("---|" if judged else ""))
     lines = [header]
     for family, row in rows.items():
+        if family == "failures":
+            continue
         values = " | ".join(f"{row[key]:.1f}" for key in FAMILY_ERROR_KEYS)
+        if judged:
+            values += f" | {100 * row['detected']:.0f} %" if "detected" in row else " | –"
         lines.append(f"| {family} | {row['motions']} | {values} |")
+    failures = rows.get("failures") or []
+    if failures:
+        lines += ["", "Reconstructions the detectors fail:", ""]
+        lines += [f"- {motion_id} ({family}): {reason}" for motion_id, family, reason in failures]
     return "\n".join(lines)
