@@ -38,6 +38,19 @@ def _last_eval(workdir: Path) -> dict:
     return evals[-1] if evals else {}
 
 
+def _replace_bundled_model(out: Path) -> None:
+    """The model folder shipped in git carries no write manifest (`t2lm_jax.files`), so `--overwrite` would refuse
+    it as foreign; when `out` holds exactly a model folder's files, they are removed here first."""
+    from t2lm_jax.files import written_entries
+    from t2lm_jax.models.bundle import MODEL_FILE, TEXT2CODE_FILE, VQVAE_FILE
+
+    if out.is_dir() and written_entries(out) is None:
+        names = {path.name for path in out.iterdir()}
+        if names and names <= {MODEL_FILE, TEXT2CODE_FILE, VQVAE_FILE}:
+            for name in names:
+                (out / name).unlink()
+
+
 def _run(argv: list[str]) -> float:
     print("+ t2lm " + " ".join(argv[1:]), flush=True)
     started = time.perf_counter()
@@ -63,6 +76,7 @@ def main() -> None:
                        f"--config.data.root={args.data}"])
     t2m_time = _run(["t2lm", "train", f"--config={configs / 't2m.py'}:demo", f"--workdir={t2m_dir}",
                      f"--config.data.root={args.data}", f"--config.vqvae_workdir={vqvae_dir}"])
+    _replace_bundled_model(Path(args.out))
     _run(["t2lm", "export", f"--workdir={t2m_dir}", f"--out={args.out}", "--overwrite"])
     out = Path(args.out)
     sizes = {path.name: path.stat().st_size for path in sorted(out.iterdir())}

@@ -1,5 +1,5 @@
 """VQ-VAE configs: `paper` (T2LM: K=2 books of C=256, d=512, l=4), `tiny` (a CPU smoke run) and `demo` (the
-bundled demo model's VQ-VAE: width and d 128, K=2 books of C=256, the pose term, 6000 steps on a laptop CPU).
+bundled demo model's VQ-VAE: width and d 128, K=2 books of C=256, the pose and trajectory terms, 6000 steps on a laptop CPU).
 
     t2lm train --config=experiments/configs/vqvae.py:tiny --workdir=W [--config.model.width=128 ...]
     transition-latents ablation: [--config.transition.num_latents=4 --config.transition.prob=0.5]
@@ -99,6 +99,7 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
         config.model.width = 128
         config.model.code_dim = 128
         config.loss.pose = 200.0  # without it one-arm motions decode with both arms hanging
+        config.loss.trajectory = 1.0  # without it turns decode short (360 degrees as about 310)
         config.optim.lr = 5e-4
         config.optim.warmup_steps = 200
         config.optim.decay_steps = (4_500,)
