@@ -512,3 +512,15 @@ def test_bvh_reader_on_random_and_mutated_files(tmp_path, data):
     except T2LMError:
         return
     assert np.isfinite(mocap.joints).all() and mocap.joints.shape[1] == len(mocap.names)
+
+
+def test_reading_a_run_falls_back_from_an_unreadable_newest_checkpoint(tmp_path):
+    from t2lm_jax.train.checkpoint import read_checkpoint
+
+    state, _, update, _ = _setup()
+    _loop(tmp_path, 6, update, state)
+    _damage(tmp_path / "checkpoints" / "6", "truncated array file")
+    step, tree = read_checkpoint(tmp_path)
+    assert step == 4 and int(tree["step"]) == 4
+    with pytest.raises(T2LMError, match=r"checkpoints/6: checkpoint cannot be read"):
+        read_checkpoint(tmp_path, 6)

@@ -177,14 +177,23 @@ def read_checkpoint(workdir: str | os.PathLike, step: int | None = None) -> tupl
         raise T2LMError(f"{directory}: no checkpoints (is {workdir} a training workdir?)")
     manager = ocp.CheckpointManager(directory)
     try:
-        steps = list(manager.all_steps())
+        steps = sorted(manager.all_steps())
         if not steps:
             raise T2LMError(f"{directory}: no finished checkpoint")
-        if step is None:
-            step = max(steps)
-        elif int(step) not in steps:
-            raise T2LMError(f"{directory}: no checkpoint of step {step} (have {sorted(steps)})")
-        tree = manager.restore(int(step), args=ocp.args.StandardRestore())
+        if step is not None and int(step) not in steps:
+            raise T2LMError(f"{directory}: no checkpoint of step {step} (have {steps})")
+        candidates = [int(step)] if step is not None else steps[::-1]  # newest first; fall back when unreadable
+        for index, candidate in enumerate(candidates):
+            try:
+                tree = manager.restore(candidate, args=ocp.args.StandardRestore())
+            except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
+                first = next((line for line in str(error).splitlines() if line.strip()), type(error).__name__)
+                if index + 1 == len(candidates):
+                    raise T2LMError(f"{directory / str(candidate)}: checkpoint cannot be read ({first[:200]})") from None
+                logger.warning("checkpoint %s cannot be read (%s); using step %d", directory / str(candidate),
+                               first[:200], candidates[index + 1])
+                continue
+            return candidate, tree
     finally:
         manager.close()
-    return int(step), tree
+    raise AssertionError("unreachable")
