@@ -118,15 +118,16 @@ def test_compact_merges_shards(tmp_path):
     np.testing.assert_array_equal(out, backbone.embed(["c", "a", "b"]))
 
 
-def test_bad_shard_and_bad_backbone_output_raise(tmp_path):
+def test_bad_shard_is_dropped_and_bad_backbone_output_raises(tmp_path):
     backbone = CountingBackbone()
     cache = EmbeddingCache(tmp_path)
-    cache.embed(backbone, ["walk"])
+    first = cache.embed(backbone, ["walk"])
     folder = cache.folder(backbone.name, backbone.weights_hash)
     np.savez(folder / "shard-bad.npz", keys=np.array(["x" * 64]), embeddings=np.zeros((1, 3), np.float32))
-    with pytest.raises(T2LMError, match="shard-bad.npz"):
-        EmbeddingCache(tmp_path).embed(backbone, ["walk"])
-    (folder / "shard-bad.npz").unlink()
+    with pytest.warns(RuntimeWarning, match="shard-bad.npz"):  # a damaged shard: removed, not fatal
+        again = EmbeddingCache(tmp_path).embed(backbone, ["walk"])
+    np.testing.assert_array_equal(first, again)
+    assert not (folder / "shard-bad.npz").exists()
 
     class NaNBackbone(CountingBackbone):
         def embed(self, texts, batch_size=64):
