@@ -208,6 +208,30 @@ def test_a_changed_config_is_refused_on_resume_before_anything_is_written(tmp_pa
     assert resume_config_changes({"a": (1, 2), "train": {"keep": 3}}, {"a": [1, 2], "train": {"keep": 9}}) == []
 
 
+def test_decay_milestones_the_run_has_not_reached_may_change_on_resume(tmp_path):
+    saved = {"optim": {"decay_steps": [6000]}}
+    assert resume_config_changes(saved, {"optim": {"decay_steps": [2750]}}, step=1500) == []
+    assert resume_config_changes(saved, {"optim": {"decay_steps": [1500, 7000]}}, step=1500) == []
+    assert resume_config_changes(saved, {"optim": {"decay_steps": []}}, step=1500) == []
+    # a milestone before the resume step would have changed updates already done
+    assert resume_config_changes(saved, {"optim": {"decay_steps": [1499]}}, step=1500) == [
+        "optim.decay_steps: [6000] → [1499]"]
+    assert resume_config_changes({"optim": {"decay_steps": [1000]}}, {"optim": {"decay_steps": [3000]}},
+                                 step=1500) == ["optim.decay_steps: [1000] → [3000]"]
+    # without a step (nothing saved) nothing is admitted
+    assert resume_config_changes(saved, {"optim": {"decay_steps": [2750]}}) == [
+        "optim.decay_steps: [6000] → [2750]"]
+    # through the loop: a run saved at step 4 resumes with a milestone moved from 100 to 5, not to 3
+    state, _, update, _ = _setup()
+    _loop(tmp_path, 4, update, state, config={"optim": {"decay_steps": [100]}})
+    state, _, update, _ = _setup()
+    with pytest.raises(T2LMError, match=r"optim\.decay_steps: \[100\] → \[3\]"):
+        _loop(tmp_path, 6, update, state, config={"optim": {"decay_steps": [3]}})
+    state, _, update, _ = _setup()
+    final = _loop(tmp_path, 6, update, state, config={"optim": {"decay_steps": [5]}})
+    assert int(final.step) == 6
+
+
 def test_the_workdir_lock(tmp_path):
     holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:

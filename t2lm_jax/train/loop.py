@@ -112,6 +112,12 @@ class _StopRequests:
             signal.signal(number, handler)
 
 
+def _newest_saved_step(workdir: Path) -> int | None:
+    """The highest step folder under WORKDIR/checkpoints (None without any): where a resume starts at the latest."""
+    steps = [int(entry.name) for entry in (workdir / "checkpoints").glob("*") if entry.name.isdigit()]
+    return max(steps, default=None)
+
+
 def _check_workdir(workdir: Path) -> bool:
     """T2LMError unless `workdir` is a folder or can be created; returns whether it had to be created."""
     if workdir.exists() and not workdir.is_dir():
@@ -168,7 +174,7 @@ def run_training(
     try:
         saved_config = read_saved_config(workdir)
         if saved_config is not None and config is not None:
-            changes = resume_config_changes(saved_config, config)
+            changes = resume_config_changes(saved_config, config, step=_newest_saved_step(workdir))
             if changes:
                 shown = "; ".join(changes[:8]) + (f"; and {len(changes) - 8} more" if len(changes) > 8 else "")
                 raise T2LMError(f"--workdir {workdir} holds a run with another config ({shown}); resume it with "

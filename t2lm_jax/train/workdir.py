@@ -5,11 +5,11 @@ process is an error naming the holder; one left by a process of this host that n
 over with a message; a lock of another host cannot be checked and is an error that says so (delete the file once
 that run is known to be gone).
 
-`resume_config_changes(saved, config)` lists the fields whose values differ between the config a run saved
+`resume_config_changes(saved, config, step)` lists the fields whose values differ between the config a run saved
 (WORKDIR/config.json) and the one it is resumed with, leaving out the fields that are safe to change on resume
 (`RESUMABLE_FIELDS`: how long to train, how often to log / evaluate / checkpoint, progress display, where the
-data and caches live) and the fields added to the config files since the run started that are at their "off"
-value (0, False, empty: the behaviour the run had).
+data and caches live), learning-rate milestones at or after the step it resumes from, and the fields added to
+the config files since the run started that are at their "off" value (0, False, empty: the behaviour the run had).
 """
 
 from __future__ import annotations
@@ -120,13 +120,35 @@ def flatten_config(config: Any, prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def resume_config_changes(saved: Any, config: Any) -> list[str]:
-    """'field: saved → new' for every field (outside RESUMABLE_FIELDS) that differs, sorted."""
+def _future_milestones_only(before: Any, after: Any, step: int | None) -> bool:
+    """True when two decay-milestone lists differ only in milestones the run has not reached.
+
+    The updates done so far used step counts 0 .. step - 1, so a milestone at ``step`` or later has not changed
+    any of them: moving, adding or dropping such milestones continues the run exactly as a fresh run with the
+    new schedule would have gone.
+    """
+    if step is None or not isinstance(before, list) or not isinstance(after, list):
+        return False
+    try:
+        differing = set(map(int, before)) ^ set(map(int, after))
+    except (TypeError, ValueError):
+        return False
+    return all(milestone >= step for milestone in differing)
+
+
+def resume_config_changes(saved: Any, config: Any, step: int | None = None) -> list[str]:
+    """'field: saved → new' for every field (outside RESUMABLE_FIELDS) that differs, sorted.
+
+    ``step``, the step the run resumes from, also admits changes to ``optim.decay_steps`` that only touch
+    milestones at or after it (the learning rate of every update done so far is unchanged).
+    """
     old = json.loads(json.dumps(flatten_config(saved), default=str))
     new = json.loads(json.dumps(flatten_config(config), default=str))
     changes = []
     for name in sorted(set(old) | set(new)):
         if name in RESUMABLE_FIELDS:
+            continue
+        if name == "optim.decay_steps" and _future_milestones_only(old.get(name), new.get(name), step):
             continue
         if name not in old and new[name] in (0, 0.0, False, None, "", []):
             continue  # a field added since the run started, at its "off" value: the run's behaviour
