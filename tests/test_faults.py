@@ -181,12 +181,15 @@ def _damage(step_dir: Path, how: str) -> str:
 def test_an_unreadable_newest_checkpoint_falls_back_to_the_previous_step(tmp_path, reference, capsys, how):
     state, _, update, _ = _setup()
     _loop(tmp_path, 6, update, state)  # checkpoints 2, 4, 6
-    _damage(tmp_path / "checkpoints" / "6", how)
+    damaged = _damage(tmp_path / "checkpoints" / "6", how)
     capsys.readouterr()
     state, _, update, _ = _setup(seed=3)  # everything must come from the checkpoint
     final = _loop(tmp_path, 8, update, state)
     err = capsys.readouterr().err
-    assert "checkpoint step 6 cannot be read" in err or "restored step 4" in err, err
+    assert f"checkpoint step 6 ({tmp_path / 'checkpoints' / '6'}) cannot be read" in err, err
+    assert "unreadable_checkpoints" in err
+    if how != "truncated array file":  # (the array store's own error is shown for a truncated file)
+        assert f"{tmp_path / 'checkpoints' / '6'}/" in err and f"{damaged} is missing" in err, err
     assert "restored step 4 from" in err and "Traceback" not in err
     _assert_trees_equal(_host(final), reference, atol=1e-6)  # as if never interrupted
     with Checkpointer(tmp_path) as checkpointer:

@@ -85,6 +85,19 @@ class Checkpointer:
         """Whether the interval asks for a checkpoint of `step` (and it is not on disk yet)."""
         return bool(self.every and int(step) % self.every == 0 and int(step) not in self.manager.all_steps())
 
+    def missing_part(self, step: int) -> Path | None:
+        """The first file or folder a complete checkpoint of `step` has and this one lacks (None if none is).
+
+        Orbax's errors for such a step speak of pytree structures and `args` types; naming the missing path
+        tells the user what happened to the folder.
+        """
+        step_dir = self.directory / str(int(step))
+        item = step_dir / "default"  # the one item a StandardSave writes
+        for part in (item, item / "_METADATA", item / "manifest.ocdbt"):
+            if not part.exists():
+                return part
+        return None
+
     def set_aside(self, step: int) -> Path:
         """Moves the (unreadable) checkpoint of `step` to WORKDIR/unreadable_checkpoints/ so that training can go
         on from the previous one and write this step anew; returns where it went."""

@@ -207,8 +207,11 @@ def _restore_newest_readable(checkpointer: Checkpointer, state: Any, say) -> Any
         try:
             restored = checkpointer.restore(latest, state)
         except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
+            missing = checkpointer.missing_part(latest)
+            why = f"{missing} is missing" if missing is not None else _first_line(error)
             moved = checkpointer.set_aside(latest)
-            say(latest, f"checkpoint step {latest} cannot be read ({_first_line(error)}); moved it to {moved} "
+            say(latest, f"checkpoint step {latest} ({checkpointer.directory / str(latest)}) cannot be read "
+                        f"({why}); moved it to {moved} "
                         f"and trying the previous step")
             continue
         say(latest, f"restored step {latest} from {checkpointer.directory / str(latest)}")
