@@ -162,8 +162,9 @@ def cmd_train() -> None:
         last_line = [line for line in str(error).splitlines() if line.strip()][-1].strip()
         raise T2LMError(f"--config: {last_line}") from None
     workdir = _require("workdir")
-    if Path(workdir).exists() and not Path(workdir).is_dir():  # before minutes of data loading
-        raise T2LMError(f"--workdir {workdir} exists and is not a folder")
+    from t2lm_jax.train.loop import check_resumable
+
+    check_resumable(workdir, config)  # a file, a locked workdir, another run's config: before minutes of loading
     if stage == "vqvae":
         from t2lm_jax.train.vqvae import train_and_evaluate
     elif stage == "t2m":

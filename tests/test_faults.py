@@ -260,6 +260,41 @@ def test_the_workdir_lock(tmp_path):
         WorkdirLock(tmp_path).acquire()
 
 
+def test_train_refuses_a_locked_or_reconfigured_workdir_before_loading_data(tmp_path, capsys):
+    import importlib.util
+    import socket
+
+    from t2lm_jax.train.checkpoint import CONFIG_FILE, config_to_json
+
+    workdir, missing = tmp_path / "run", tmp_path / "no_data"
+    workdir.mkdir()
+    args = ["t2lm", "train", f"--config={REPO / 'experiments/configs/vqvae.py'}:tiny", f"--workdir={workdir}",
+            f"--config.data.root={missing}"]
+    assert cli.main(args) == 2  # a fresh workdir gets as far as the data, which is missing
+    assert str(missing) in capsys.readouterr().err
+    spec = importlib.util.spec_from_file_location("vqvae_configs", REPO / "experiments/configs/vqvae.py")
+    configs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(configs)
+    saved = configs.get_config("tiny")
+    saved.data.root, saved.model.width = str(missing), 32
+    (workdir / CONFIG_FILE).write_text(config_to_json(saved))
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "model.width: 32 → 64" in err and str(missing) not in err and len(err.splitlines()) == 1, err
+    (workdir / CONFIG_FILE).unlink()
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (workdir / LOCK_FILE).write_text(json.dumps({"pid": holder.pid, "host": socket.gethostname(),
+                                                     "started": "earlier"}))
+        assert cli.main(args) == 2
+        err = capsys.readouterr().err
+        assert f"in use by process {holder.pid}" in err and str(missing) not in err, err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert sorted(p.name for p in workdir.iterdir()) == [LOCK_FILE]  # nothing written by the refused runs
+
+
 def test_a_workdir_that_is_a_file_is_a_user_error(tmp_path):
     afile = tmp_path / "w"
     afile.write_text("x")

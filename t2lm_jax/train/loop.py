@@ -112,6 +112,31 @@ class _StopRequests:
             signal.signal(number, handler)
 
 
+def check_resumable(workdir: str | os.PathLike, config: Any) -> None:
+    """The checks `run_training` makes before it writes anything, without writing: --workdir is not a file,
+    not locked by a live run, and holds no run with a config that differs in a field unsafe to change.
+
+    Commands call it before their data loading (minutes) so that a refused resume is refused at once.
+    """
+    workdir = Path(os.fspath(workdir)).absolute()
+    if workdir.exists() and not workdir.is_dir():
+        raise T2LMError(f"--workdir {workdir} exists and is not a folder")
+    if workdir.is_dir():
+        WorkdirLock(workdir).check_free()
+        _check_saved_config(workdir, config)
+
+
+def _check_saved_config(workdir: Path, config: Any) -> None:
+    saved_config = read_saved_config(workdir)
+    if saved_config is None or config is None:
+        return
+    changes = resume_config_changes(saved_config, config, step=_newest_saved_step(workdir))
+    if changes:
+        shown = "; ".join(changes[:8]) + (f"; and {len(changes) - 8} more" if len(changes) > 8 else "")
+        raise T2LMError(f"--workdir {workdir} holds a run with another config ({shown}); resume it with its own "
+                        f"config or use a new workdir")
+
+
 def _newest_saved_step(workdir: Path) -> int | None:
     """The highest step folder under WORKDIR/checkpoints (None without any): where a resume starts at the latest."""
     steps = [int(entry.name) for entry in (workdir / "checkpoints").glob("*") if entry.name.isdigit()]
@@ -172,13 +197,7 @@ def run_training(
                 workdir.rmdir()
         raise
     try:
-        saved_config = read_saved_config(workdir)
-        if saved_config is not None and config is not None:
-            changes = resume_config_changes(saved_config, config, step=_newest_saved_step(workdir))
-            if changes:
-                shown = "; ".join(changes[:8]) + (f"; and {len(changes) - 8} more" if len(changes) > 8 else "")
-                raise T2LMError(f"--workdir {workdir} holds a run with another config ({shown}); resume it with "
-                                f"its own config or use a new workdir")
+        _check_saved_config(workdir, config)
         checkpointer = Checkpointer(workdir, every=loop.checkpoint_every, keep=loop.keep, config=config,
                                     async_save=loop.async_checkpointing)
         writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)

@@ -62,6 +62,27 @@ class WorkdirLock:
             return {}
         return holder if isinstance(holder, dict) else {}
 
+    def _stale(self, holder: dict) -> bool:
+        """A lock left by a process of this host that no longer runs."""
+        pid = holder.get("pid")
+        return holder.get("host") == self.owner["host"] and isinstance(pid, int) and not _pid_alive(pid)
+
+    def _in_use(self, holder: dict) -> T2LMError:
+        if not holder:
+            return T2LMError(f"workdir {self.workdir} is locked by an unreadable {self.path}; delete it if no run "
+                             f"uses this workdir")
+        pid, host = holder.get("pid"), holder.get("host")
+        where = "on this host" if host == self.owner["host"] else f"on host {host} (cannot be checked here)"
+        return T2LMError(f"workdir {self.workdir} is in use by process {pid} {where}, started "
+                         f"{holder.get('started')}; wait for it, or delete {self.path} if that run is gone")
+
+    def check_free(self) -> None:
+        """Raises the error `acquire` would for a lock held by a live run, without taking the lock (a check
+        before minutes of data loading; `acquire` stays the authoritative one)."""
+        holder = self._holder()
+        if holder is not None and not self._stale(holder):
+            raise self._in_use(holder)
+
     def acquire(self) -> None:
         text = json.dumps(self.owner) + "\n"
         for _ in range(3):
@@ -71,18 +92,12 @@ class WorkdirLock:
                 holder = self._holder()
                 if holder is None:
                     continue  # released meanwhile
-                pid, host = holder.get("pid"), holder.get("host")
-                if host == self.owner["host"] and isinstance(pid, int) and not _pid_alive(pid):
-                    self.announce(f"taking over the stale lock {self.path} of process {pid} (no longer running, "
-                                  f"started {holder.get('started')})")
+                if self._stale(holder):
+                    self.announce(f"taking over the stale lock {self.path} of process {holder['pid']} (no longer "
+                                  f"running, started {holder.get('started')})")
                     self.path.unlink(missing_ok=True)
                     continue
-                if not holder:
-                    raise T2LMError(f"workdir {self.workdir} is locked by an unreadable {self.path}; delete it if "
-                                    f"no run uses this workdir") from None
-                where = "on this host" if host == self.owner["host"] else f"on host {host} (cannot be checked here)"
-                raise T2LMError(f"workdir {self.workdir} is in use by process {pid} {where}, started "
-                                f"{holder.get('started')}; wait for it, or delete {self.path} if that run is gone")
+                raise self._in_use(holder) from None
             except OSError as error:
                 raise T2LMError(f"cannot lock workdir {self.workdir}: {error.strerror or error}") from None
             with os.fdopen(handle, "w", encoding="utf-8") as stream:
