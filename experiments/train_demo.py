@@ -38,6 +38,22 @@ def _last_eval(workdir: Path) -> dict:
     return evals[-1] if evals else {}
 
 
+def _training_wall_time(workdir: Path) -> tuple[float, int]:
+    """(seconds, sessions): the wall time the run trained, summed over its sessions (from each "starting at
+    step" line of metrics.jsonl to the last line before the next one), and how many sessions trained."""
+    entries = [json.loads(line) for line in (workdir / "metrics.jsonl").read_text().splitlines() if line.strip()]
+    total, sessions, start, last = 0.0, 0, None, None
+    for entry in entries:
+        if str(entry.get("message", "")).startswith("starting at step"):
+            if start is not None:
+                total += last - start
+            start, sessions = entry["wall_time"], sessions + 1
+        last = entry["wall_time"]
+    if start is not None:
+        total += last - start
+    return total, sessions
+
+
 def _replace_bundled_model(out: Path) -> None:
     """The model folder shipped in git carries no write manifest (`t2lm_jax.files`), so `--overwrite` would refuse
     it as foreign; when `out` holds exactly a model folder's files, they are removed here first."""
@@ -49,6 +65,12 @@ def _replace_bundled_model(out: Path) -> None:
         if names and names <= {MODEL_FILE, TEXT2CODE_FILE, VQVAE_FILE}:
             for name in names:
                 (out / name).unlink()
+
+
+def _wall(workdir: Path, call_seconds: float) -> str:
+    seconds, sessions = _training_wall_time(workdir)
+    return (f"trained for {seconds:.0f} s wall in {sessions} session{'s' if sessions != 1 else ''} "
+            f"({call_seconds:.1f} s in this call)")
 
 
 def _run(argv: list[str]) -> float:
@@ -86,17 +108,18 @@ def main() -> None:
         "",
         f"Command: `python3 experiments/train_demo.py --data={args.data} --workdir={args.workdir}`",
         "",
-        f"- VQ-VAE (`experiments/configs/vqvae.py:demo`): {vqvae_time:.1f} s wall in this call; validation at "
+        f"- VQ-VAE (`experiments/configs/vqvae.py:demo`): {_wall(vqvae_dir, vqvae_time)}; validation at "
         f"step {vqvae_eval.get('step')}: MPJPE {vqvae_eval.get('mpjpe_mm', float('nan')):.2f} mm, code usage "
         f"{vqvae_eval.get('usage_book0', float('nan')):.3f} / {vqvae_eval.get('usage_book1', float('nan')):.3f}",
-        f"- Text-to-code (`experiments/configs/t2m.py:demo`): {t2m_time:.1f} s wall in this call; validation at "
+        f"- Text-to-code (`experiments/configs/t2m.py:demo`): {_wall(t2m_dir, t2m_time)}; validation at "
         f"step {t2m_eval.get('step')}: loss {t2m_eval.get('loss', float('nan')):.4f}, teacher-forced code "
         f"accuracy {t2m_eval.get('accuracy', float('nan')):.4f}",
         f"- Model folder `{out.relative_to(REPO) if out.is_relative_to(REPO) else out}`: "
         + ", ".join(f"{name} {size / 2**20:.2f} MiB" for name, size in sizes.items())
         + f"; total {sum(sizes.values()) / 2**20:.2f} MiB",
         "",
-        "(A resumed run reports only the time of the call that finished it.)",
+        "(Training time: from each session's first to its last line of metrics.jsonl, summed, on a 2-core CPU "
+        "that may have been running other jobs at the same time.)",
         "",
     ]
     model = load_model(out)
