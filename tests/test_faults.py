@@ -211,7 +211,7 @@ def test_a_changed_config_is_refused_on_resume_before_anything_is_written(tmp_pa
     assert resume_config_changes({"a": (1, 2), "train": {"keep": 3}}, {"a": [1, 2], "train": {"keep": 9}}) == []
 
 
-def test_decay_milestones_the_run_has_not_reached_may_change_on_resume(tmp_path):
+def test_decay_milestones_the_run_has_not_reached_may_change_on_resume(tmp_path, capsys):
     saved = {"optim": {"decay_steps": [6000]}}
     assert resume_config_changes(saved, {"optim": {"decay_steps": [2750]}}, step=1500) == []
     assert resume_config_changes(saved, {"optim": {"decay_steps": [1500, 7000]}}, step=1500) == []
@@ -231,8 +231,15 @@ def test_decay_milestones_the_run_has_not_reached_may_change_on_resume(tmp_path)
     with pytest.raises(T2LMError, match=r"optim\.decay_steps: \[100\] → \[3\]"):
         _loop(tmp_path, 6, update, state, config={"optim": {"decay_steps": [3]}})
     state, _, update, _ = _setup()
+    capsys.readouterr()
     final = _loop(tmp_path, 6, update, state, config={"optim": {"decay_steps": [5]}})
     assert int(final.step) == 6
+    assert "resuming with changed optim.decay_steps: [100] → [5]" in capsys.readouterr().err
+    # config.json now records the schedule the run went on with: resuming with it again changes nothing
+    assert json.loads((tmp_path / "config.json").read_text()) == {"optim": {"decay_steps": [5]}}
+    state, _, update, _ = _setup()
+    final = _loop(tmp_path, 8, update, state, config={"optim": {"decay_steps": [5]}})
+    assert int(final.step) == 8 and "resuming with changed" not in capsys.readouterr().err
 
 
 def test_the_workdir_lock(tmp_path):

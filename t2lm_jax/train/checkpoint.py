@@ -74,12 +74,18 @@ class Checkpointer:
     def config_path(self) -> Path:
         return self.workdir / CONFIG_FILE
 
-    def _write_config(self) -> None:
-        if self.config is None or self.config_path.exists():
+    def _write_config(self, replace: bool = False) -> None:
+        if self.config is None or (self.config_path.exists() and not replace):
             return
         tmp = self.config_path.with_suffix(".json.tmp")
         tmp.write_text(config_to_json(self.config) + "\n")
         os.replace(tmp, self.config_path)
+
+    def record_config(self) -> None:
+        """Replaces WORKDIR/config.json by this checkpointer's config: a resume accepted with changes in fields
+        that are safe to change continues under the new config, which describes the whole run (the steps done
+        so far are those it would have made)."""
+        self._write_config(replace=True)
 
     def due(self, step: int) -> bool:
         """Whether the interval asks for a checkpoint of `step` (and it is not on disk yet)."""

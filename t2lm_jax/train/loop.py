@@ -34,7 +34,7 @@ from tqdm.auto import tqdm
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
 from t2lm_jax.train.checkpoint import Checkpointer, read_saved_config
 from t2lm_jax.train.logging import MetricsWriter
-from t2lm_jax.train.workdir import WorkdirLock, resume_config_changes
+from t2lm_jax.train.workdir import WorkdirLock, config_differences, resume_config_changes
 
 logger = logging.getLogger("t2lm_jax.train")
 
@@ -202,6 +202,13 @@ def run_training(
                                     async_save=loop.async_checkpointing)
         writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)
         state = _restore_newest_readable(checkpointer, state, say)
+        saved_config = read_saved_config(workdir)
+        if saved_config is not None and config is not None:
+            accepted = config_differences(saved_config, config)
+            if accepted:
+                say(int(jax.device_get(state.step)), "resuming with changed " + "; ".join(accepted)
+                    + f" (recorded in {checkpointer.config_path})")
+                checkpointer.record_config()
         return _train(loop, state, update_fn, batch_fn, eval_fn, shard_fn, checkpointer, writer, say)
     except OSError as error:
         if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS):  # the workdir cannot take more

@@ -157,17 +157,29 @@ def resume_config_changes(saved: Any, config: Any, step: int | None = None) -> l
     ``step``, the step the run resumes from, also admits changes to ``optim.decay_steps`` that only touch
     milestones at or after it (the learning rate of every update done so far is unchanged).
     """
-    old = json.loads(json.dumps(flatten_config(saved), default=str))
-    new = json.loads(json.dumps(flatten_config(config), default=str))
     changes = []
-    for name in sorted(set(old) | set(new)):
+    for name, before, after in _differences(saved, config):
         if name in RESUMABLE_FIELDS:
             continue
-        if name == "optim.decay_steps" and _future_milestones_only(old.get(name), new.get(name), step):
+        if name == "optim.decay_steps" and _future_milestones_only(before, after, step):
             continue
-        if name not in old and new[name] in (0, 0.0, False, None, "", []):
+        if before == "(absent)" and after in (0, 0.0, False, None, "", []):
             continue  # a field added since the run started, at its "off" value: the run's behaviour
+        changes.append(f"{name}: {before!r} → {after!r}")
+    return changes
+
+
+def config_differences(saved: Any, config: Any) -> list[str]:
+    """'field: saved → new' for every field that differs, resumable or not, sorted."""
+    return [f"{name}: {before!r} → {after!r}" for name, before, after in _differences(saved, config)]
+
+
+def _differences(saved: Any, config: Any) -> list[tuple[str, Any, Any]]:
+    old = json.loads(json.dumps(flatten_config(saved), default=str))
+    new = json.loads(json.dumps(flatten_config(config), default=str))
+    rows = []
+    for name in sorted(set(old) | set(new)):
         before, after = old.get(name, "(absent)"), new.get(name, "(absent)")
         if before != after:
-            changes.append(f"{name}: {before!r} → {after!r}")
-    return changes
+            rows.append((name, before, after))
+    return rows
