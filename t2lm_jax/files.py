@@ -169,6 +169,16 @@ def staged_folder(out: str | os.PathLike, overwrite: bool = False, what: str = "
         raise
 
 
+def check_input_file(path: str | os.PathLike, what: str) -> Path:
+    """`path` as a Path when it is a file; T2LMError "`what`: PATH does not exist / is a folder, not a file"."""
+    path = Path(path)
+    if path.is_dir():
+        raise T2LMError(f"{what}: {path} is a folder, not a file")
+    if not path.is_file():
+        raise T2LMError(f"{what}: {path} does not exist")
+    return path
+
+
 def read_json(path: str | os.PathLike, what: str, kind: type | None = dict):
     """The JSON value in `path`; T2LMError "`what` PATH cannot be read: ..." when unreadable or not JSON, and
     "... is not a JSON object/list" when `kind` (dict, list; None: anything) does not match."""

@@ -89,9 +89,9 @@ def load_demo_model() -> T2LMModel:
 def parse_prompts_file(path: str | os.PathLike) -> list[Prompt]:
     """Prompts from a file: JSON (a list of {"text": ..., "frames": N}) when it ends in .json, otherwise one
     sentence per line as `text#frames` (blank lines and lines starting with '#' are skipped)."""
-    path = Path(path)
-    if not path.is_file():
-        raise T2LMError(f"--prompts: {path} does not exist")
+    from t2lm_jax.files import check_input_file
+
+    path = check_input_file(path, "--prompts")
     try:
         content = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as error:

@@ -136,7 +136,12 @@ def test_prompt_files_that_are_not_utf8_are_one_line_errors(tmp_path, capsys):
     directory = tmp_path / "adir.txt"
     directory.mkdir()
     code = cli.main(["t2lm", "generate", f"--prompts={directory}", f"--out={tmp_path / 'o'}"])
-    assert code == 2 and "does not exist" in capsys.readouterr().err
+    assert code == 2 and f"--prompts: {directory} is a folder, not a file" in capsys.readouterr().err
+    code = cli.main(["t2lm", "evaluate", "--protocol=families", f"--prompts={directory}", f"--out={tmp_path / 'o'}"])
+    assert code == 2 and f"--prompts: {directory} is a folder, not a file" in capsys.readouterr().err
+    code = cli.main(["t2lm", "generate", f"--prompts={tmp_path / 'none.txt'}", f"--out={tmp_path / 'o'}"])
+    assert code == 2 and "none.txt does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -1357,11 +1357,9 @@ def parse_prompt_streams(value, source: str = "prompts") -> list[PromptStream]:
 
 def load_prompt_streams(path) -> list[PromptStream]:
     """`parse_prompt_streams` of a JSON file; T2LMError when it is missing or not JSON."""
-    from t2lm_jax.files import read_json
+    from t2lm_jax.files import check_input_file, read_json
 
-    path = Path(path)
-    if not path.is_file():
-        raise T2LMError(f"--prompts: {path} does not exist")
+    path = check_input_file(path, "--prompts")
     return parse_prompt_streams(read_json(path, "--prompts file", kind=None), source=str(path))
 
 
