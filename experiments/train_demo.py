@@ -44,10 +44,13 @@ def _training_wall_time(workdir: Path) -> tuple[float, int]:
     entries = [json.loads(line) for line in (workdir / "metrics.jsonl").read_text().splitlines() if line.strip()]
     total, sessions, start, last = 0.0, 0, None, None
     for entry in entries:
-        if str(entry.get("message", "")).startswith("starting at step"):
-            if start is not None:
+        message = str(entry.get("message", ""))
+        if message.startswith(("starting at step", "restored step")) or "nothing to train" in message:
+            if start is not None:  # a later session begins: the one that trained ended at its last line
                 total += last - start
-            start, sessions = entry["wall_time"], sessions + 1
+                start = None
+            if message.startswith("starting at step"):
+                start, sessions = entry["wall_time"], sessions + 1
         last = entry["wall_time"]
     if start is not None:
         total += last - start
