@@ -32,7 +32,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
-from t2lm_jax.train.checkpoint import Checkpointer, read_saved_config
+from t2lm_jax.train.checkpoint import CHECKPOINT_SUBDIR, Checkpointer, read_saved_config
 from t2lm_jax.train.logging import MetricsWriter
 from t2lm_jax.train.workdir import WorkdirLock, config_differences, resume_config_changes
 
@@ -139,7 +139,7 @@ def _check_saved_config(workdir: Path, config: Any) -> None:
 
 def _newest_saved_step(workdir: Path) -> int | None:
     """The highest step folder under WORKDIR/checkpoints (None without any): where a resume starts at the latest."""
-    steps = [int(entry.name) for entry in (workdir / "checkpoints").glob("*") if entry.name.isdigit()]
+    steps = [int(entry.name) for entry in (workdir / CHECKPOINT_SUBDIR).glob("*") if entry.name.isdigit()]
     return max(steps, default=None)
 
 
