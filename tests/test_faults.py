@@ -201,6 +201,31 @@ def test_an_unreadable_newest_checkpoint_falls_back_to_the_previous_step(tmp_pat
         assert checkpointer.latest_step() == 8 and 6 in checkpointer.all_steps()  # step 6 written anew
 
 
+def test_partial_folders_of_an_interrupted_save_are_ignored(tmp_path, reference, capsys):
+    """A save killed half-way leaves Orbax's temporary folder (damaged arrays, no commit metadata): it is not taken
+    for a checkpoint, and the run finishes as if never interrupted (a damaged committed step: the test above)."""
+    import shutil
+
+    state, _, update, _ = _setup()
+    _loop(tmp_path, 6, update, state)  # checkpoints 2, 4, 6
+    checkpoints = tmp_path / "checkpoints"
+    partial = checkpoints / "8.orbax-checkpoint-tmp-1797350000000000"
+    shutil.copytree(checkpoints / "6", partial)
+    for path in partial.rglob("*"):
+        if path.is_file() and path.parent.name == "d":
+            path.write_bytes(path.read_bytes()[:10])
+    (partial / "_CHECKPOINT_METADATA").unlink(missing_ok=True)
+    capsys.readouterr()
+    state, _, update, _ = _setup(seed=3)
+    final = _loop(tmp_path, 8, update, state)
+    err = capsys.readouterr().err
+    assert "restored step 6 from" in err and "cannot be read" not in err and "Traceback" not in err, err
+    _assert_trees_equal(_host(final), reference, atol=1e-6)
+    with Checkpointer(tmp_path) as checkpointer:
+        assert checkpointer.latest_step() == 8
+        assert sorted(checkpointer.all_steps()) == [4, 6, 8]  # keep=3 readable steps
+
+
 def test_a_changed_config_is_refused_on_resume_before_anything_is_written(tmp_path):
     state, _, update, _ = _setup()
     _loop(tmp_path, 4, update, state, config={"model": {"width": 64}, "train": {"total_steps": 4}})
