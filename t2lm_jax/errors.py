@@ -29,3 +29,11 @@ class TrainingStopped(Exception):
         import signal
 
         return 128 + signal.SIGTERM if self.signal_number == signal.SIGTERM else 0
+
+
+def first_line(error: BaseException, limit: int | None = 200) -> str:
+    """The first non-blank line of an error's message (its type name without one), cut to `limit` characters
+    (None: whole): what a one-line message quotes of a library's multi-line error."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    text = lines[0] if lines else type(error).__name__
+    return text if limit is None or len(text) <= limit else text[: limit - 3] + "..."

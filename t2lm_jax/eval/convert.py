@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from flax import traverse_util
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json
 from t2lm_jax.eval.evaluator import NUM_GATES, EvaluatorConfig, parameter_shapes
 
@@ -244,23 +244,19 @@ def load_official_evaluator(path: Path | str, *, unit_length: int = 4, max_text_
     except Exception as error:  # torch raises UnpicklingError, RuntimeError, EOFError... for unreadable files
         message = str(error)
         if "weights only load failed" not in message.lower():
-            raise T2LMError(f"evaluator checkpoint {path} cannot be read: {_first_line(error)}") from None
+            raise T2LMError(f"evaluator checkpoint {path} cannot be read: {first_line(error, limit=None)}") from None
         if not allow_pickle:
             raise T2LMError(f"evaluator checkpoint {path} holds more than tensors and plain containers and needs "
                             f"full unpickling; pass allow_pickle=True only if you trust the file") from None
         try:
             checkpoint = torch.load(path, map_location="cpu", weights_only=False)
         except Exception as second_error:
-            raise T2LMError(f"evaluator checkpoint {path} cannot be read: {_first_line(second_error)}") from None
+            reason = first_line(second_error, limit=None)
+            raise T2LMError(f"evaluator checkpoint {path} cannot be read: {reason}") from None
     if not isinstance(checkpoint, Mapping):
         raise T2LMError(f"evaluator checkpoint {path} holds a {type(checkpoint).__name__}, expected a dict with "
                         f"{list(ENCODER_NAMES)}")
     return convert_state_dicts(checkpoint, path, unit_length=unit_length, max_text_len=max_text_len)
-
-
-def _first_line(error: BaseException) -> str:
-    text = str(error).strip()
-    return text.splitlines()[0] if text else type(error).__name__
 
 
 def save_flax_evaluator(path: Path | str, config: EvaluatorConfig, params: Mapping[str, Any]) -> Path:

@@ -15,7 +15,7 @@ from typing import Any
 
 import orbax.checkpoint as ocp
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json
 
 from t2lm_jax.train.state import abstract_state as _abstract_state
@@ -206,11 +206,11 @@ def read_checkpoint(workdir: str | os.PathLike, step: int | None = None) -> tupl
             try:
                 tree = manager.restore(candidate, args=ocp.args.StandardRestore())
             except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
-                first = next((line for line in str(error).splitlines() if line.strip()), type(error).__name__)
+                first = first_line(error)
                 if index + 1 == len(candidates):
-                    raise T2LMError(f"{directory / str(candidate)}: checkpoint cannot be read ({first[:200]})") from None
+                    raise T2LMError(f"{directory / str(candidate)}: checkpoint cannot be read ({first})") from None
                 logger.warning("checkpoint %s cannot be read (%s); using step %d", directory / str(candidate),
-                               first[:200], candidates[index + 1])
+                               first, candidates[index + 1])
                 continue
             return candidate, tree
     finally:

@@ -31,7 +31,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
+from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped, first_line
 from t2lm_jax.train.checkpoint import CHECKPOINT_SUBDIR, Checkpointer, read_saved_config
 from t2lm_jax.train.logging import MetricsWriter
 from t2lm_jax.train.workdir import WorkdirLock, config_differences, resume_config_changes
@@ -119,22 +119,23 @@ def check_resumable(workdir: str | os.PathLike, config: Any) -> None:
     Commands call it before their data loading (minutes) so that a refused resume is refused at once.
     """
     workdir = Path(os.fspath(workdir)).absolute()
-    if workdir.exists() and not workdir.is_dir():
-        raise T2LMError(f"--workdir {workdir} exists and is not a folder")
+    _refuse_a_file(workdir)
     if workdir.is_dir():
         WorkdirLock(workdir).check_free()
         _check_saved_config(workdir, config)
 
 
-def _check_saved_config(workdir: Path, config: Any) -> None:
+def _check_saved_config(workdir: Path, config: Any) -> dict | None:
+    """The config the run in `workdir` saved (None if none); T2LMError if `config` differs in an unsafe field."""
     saved_config = read_saved_config(workdir)
     if saved_config is None or config is None:
-        return
+        return saved_config
     changes = resume_config_changes(saved_config, config, step=_newest_saved_step(workdir))
     if changes:
         shown = "; ".join(changes[:8]) + (f"; and {len(changes) - 8} more" if len(changes) > 8 else "")
         raise T2LMError(f"--workdir {workdir} holds a run with another config ({shown}); resume it with its own "
                         f"config or use a new workdir")
+    return saved_config
 
 
 def _newest_saved_step(workdir: Path) -> int | None:
@@ -143,10 +144,14 @@ def _newest_saved_step(workdir: Path) -> int | None:
     return max(steps, default=None)
 
 
-def _check_workdir(workdir: Path) -> bool:
-    """T2LMError unless `workdir` is a folder or can be created; returns whether it had to be created."""
+def _refuse_a_file(workdir: Path) -> None:
     if workdir.exists() and not workdir.is_dir():
         raise T2LMError(f"--workdir {workdir} exists and is not a folder")
+
+
+def _check_workdir(workdir: Path) -> bool:
+    """T2LMError unless `workdir` is a folder or can be created; returns whether it had to be created."""
+    _refuse_a_file(workdir)
     if workdir.is_dir():
         return False
     try:
@@ -197,12 +202,11 @@ def run_training(
                 workdir.rmdir()
         raise
     try:
-        _check_saved_config(workdir, config)
+        saved_config = _check_saved_config(workdir, config)
         checkpointer = Checkpointer(workdir, every=loop.checkpoint_every, keep=loop.keep, config=config,
                                     async_save=loop.async_checkpointing)
         writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)
         state = _restore_newest_readable(checkpointer, state, say)
-        saved_config = read_saved_config(workdir)
         if saved_config is not None and config is not None:
             accepted = config_differences(saved_config, config)
             if accepted:
@@ -234,7 +238,7 @@ def _restore_newest_readable(checkpointer: Checkpointer, state: Any, say) -> Any
             restored = checkpointer.restore(latest, state)
         except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
             missing = checkpointer.missing_part(latest)
-            why = f"{missing} is missing" if missing is not None else _first_line(error)
+            why = f"{missing} is missing" if missing is not None else first_line(error)
             moved = checkpointer.set_aside(latest)
             say(latest, f"checkpoint step {latest} ({checkpointer.directory / str(latest)}) cannot be read "
                         f"({why}); moved it to {moved} "
@@ -242,12 +246,6 @@ def _restore_newest_readable(checkpointer: Checkpointer, state: Any, say) -> Any
             continue
         say(latest, f"restored step {latest} from {checkpointer.directory / str(latest)}")
         return restored
-
-
-def _first_line(error: BaseException) -> str:
-    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
-    text = lines[0] if lines else type(error).__name__
-    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def _train(loop: LoopConfig, state, update_fn, batch_fn, eval_fn, shard_fn, checkpointer: Checkpointer,
