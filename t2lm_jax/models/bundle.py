@@ -25,7 +25,7 @@ import numpy as np
 from flax import traverse_util
 from safetensors.numpy import load_file, save_file
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json, staged_folder
 from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models.quantizer import QuantizerConfig
@@ -82,8 +82,8 @@ def _read_tensors(path: Path) -> dict[str, np.ndarray]:
     except FileNotFoundError:
         raise T2LMError(f"{path.parent}: {path.name} is missing") from None
     except Exception as error:  # noqa: BLE001 - safetensors raises its own error types for damaged files
-        raise T2LMError(f"{path} cannot be read as safetensors ({str(error).splitlines()[0] if str(error) else type(error).__name__}); "
-                        f"the file is damaged or truncated") from None
+        raise T2LMError(f"{path} cannot be read as safetensors ({first_line(error, limit=None)}); the file is "
+                        f"damaged or truncated") from None
 
 
 def _check_shapes(flat: Mapping[str, np.ndarray], expected, prefix: str, path: Path, what: str) -> None:

@@ -22,7 +22,7 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, first_line
 
 __all__ = [
     "TextBackbone",
@@ -113,7 +113,7 @@ class _Folder:
             except FileNotFoundError:  # compacted away by another process meanwhile
                 continue
             except Exception as error:  # noqa: BLE001 - zip, pickle-free npy and key errors of a damaged file
-                problem = f"unreadable: {str(error).splitlines()[0] if str(error) else type(error).__name__}"
+                problem = f"unreadable: {first_line(error, limit=None)}"
             if problem is not None:
                 # Derived data: drop the shard; its texts are embedded again when next needed.
                 warnings.warn(f"text-embedding cache shard {shard} is damaged ({problem}); removed it, its "
