@@ -100,7 +100,7 @@ ACTION_NOUNS = {"jump", "jumps", "leap", "leaps", "hop", "hops", "squat", "squat
                 "sidesteps"}
 MODIFIERS = {"small", "low", "little", "high", "big", "deep", "shallow", "half", "slight", "full", "quick", "fast",
              "brisk", "slow", "leisurely", "steady", "normal", "sideways", "side", "front", "alternating", "hand", "knee",
-             "left", "right", "single"}
+             "left", "right", "single", "separate"}
 
 
 def words(text):

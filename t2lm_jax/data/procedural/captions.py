@@ -185,6 +185,7 @@ quickly = ADV
 briskly = ADV
 fast = ADV,ADJ
 steadily = ADV
+continuously = ADV
 normally = ADV
 slightly = ADV
 deeply = ADV
@@ -208,6 +209,7 @@ half = NOUN,ADJ
 easy = ADJ
 light = ADJ
 steady = ADJ
+separate = ADJ
 normal = ADJ
 regular = ADJ
 moderate = ADJ
@@ -404,6 +406,10 @@ remain = VERB
 remains remain VERB
 stop = VERB
 stops stop VERB
+stopping stop VERB
+pause = VERB,NOUN
+pauses pause VERB,NOUN
+pausing pause VERB
 come = VERB
 comes come VERB
 coming come VERB
@@ -925,9 +931,11 @@ def _walk_sideways(p: dict, r) -> Phrasings:
                  f"steps/VERB sideways {to_side()} {adv()}", f"sidesteps {to_side()} {adv()}",
                  f"moves {side}ward {adv()}, walking sideways",
                  f"facing forward, {{subj}} walks sideways {to_side()} {adv()}",
-                 f"{_pick(r, _SPEED_FRONT[speed])}, {{subj}} walks sideways {to_side()}"]
+                 f"{_pick(r, _SPEED_FRONT[speed])}, {{subj}} walks sideways {to_side()}",
+                 f"keeps walking sideways {to_side()} {adv()} without pausing",
+                 f"moves sideways {to_side()} continuously, {adv()}", f"shuffles {to_side()} {adv()}"]
     phrases = [f"a {adj()} sideways/ADJ walk {to_side()}", f"walking sideways {to_side()} {adv()}",
-               f"sidestepping {to_side()} {adv()}"]
+               f"sidestepping {to_side()} {adv()}", f"shuffling sideways {to_side()} {adv()} without stopping"]
     if 2 <= steps <= 14:
         number = _number(steps, r)
         sentences.append(f"takes {number} {adj()} sideways/ADJ steps/NOUN {to_side()}")
@@ -1069,11 +1077,13 @@ def _side_step(p: dict, r) -> Phrasings:
     number = lambda: _number(steps, r)  # noqa: E731
     sentences = [f"takes {number()} steps/NOUN {to_side()}", f"steps/VERB {to_side()} {times()}",
                  f"sidesteps {times()} {to_side()}", f"takes {number()} side steps/NOUN {to_side()}",
-                 f"steps/VERB sideways {times()} {to_side()}", f"shuffles {number()} steps/NOUN {to_side()}",
+                 f"steps/VERB sideways {times()} {to_side()}",
+                 f"takes {number()} steps/NOUN {to_side()}, pausing after each one",
                  f"moves {number()} steps/NOUN {side}ward", f"{to_side()}, {{subj}} takes {number()} sidesteps/NOUN",
                  f"makes {number()} sidesteps/NOUN {to_side()}"]
     phrases = [f"{number()} steps/NOUN {to_side()}", f"{number()} sidesteps/NOUN {to_side()}",
-               f"{number()} side steps/NOUN {side}ward", f"stepping sideways {to_side()} {times()}"]
+               f"{number()} side steps/NOUN {side}ward", f"stepping sideways {to_side()} {times()}",
+               f"{number()} separate steps/NOUN {to_side()}"]
     return Phrasings(sentences, phrases)
 
 
@@ -1404,7 +1414,7 @@ FAMILY_KEYWORDS: dict[str, frozenset[str]] = {
     "run": frozenset({"run", "jog", "sprint", "dash", "race", "trot"}),
     "jump": frozenset({"jump", "leap", "bound", "spring"}),
     "turn": frozenset({"turn", "rotate", "rotation", "pivot", "spin"}),
-    "side_step": frozenset({"step", "sidestep", "shuffle"}),
+    "side_step": frozenset({"step", "sidestep"}),
     "hop": frozenset({"hop", "bounce"}),
     "squat": frozenset({"squat", "crouch", "knee"}),
     "sit": frozenset({"sit", "stand", "seat", "chair", "rise", "get"}),
