@@ -186,6 +186,8 @@ briskly = ADV
 fast = ADV,ADJ
 steadily = ADV
 continuously = ADV
+continuous = ADJ
+movement = NOUN
 normally = ADV
 slightly = ADV
 deeply = ADV
@@ -935,7 +937,8 @@ def _walk_sideways(p: dict, r) -> Phrasings:
                  f"keeps walking sideways {to_side()} {adv()} without pausing",
                  f"moves sideways {to_side()} continuously, {adv()}", f"shuffles {to_side()} {adv()}"]
     phrases = [f"a {adj()} sideways/ADJ walk {to_side()}", f"walking sideways {to_side()} {adv()}",
-               f"sidestepping {to_side()} {adv()}", f"shuffling sideways {to_side()} {adv()} without stopping"]
+               f"sidestepping {to_side()} {adv()}",
+               f"shuffling sideways {to_side()} {adv()}, in one continuous movement"]
     if 2 <= steps <= 14:
         number = _number(steps, r)
         sentences.append(f"takes {number} {adj()} sideways/ADJ steps/NOUN {to_side()}")
