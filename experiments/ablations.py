@@ -2,7 +2,7 @@
 
     python3 experiments/ablations.py --data=data/starter --workdir=runs/ablations [--steps=1000]
 
-Every variant is a VQ-VAE trained with `t2lm train --config=experiments/configs/vqvae.py:tiny` (width 64,
+Every variant is a VQ-VAE trained with `t2lm train --config=vqvae:tiny` (width 64,
 d 64, `--steps` updates, resumable) and these overrides:
   transition latents: K=2, C=256, n = 0, 2, 4, 6 learned transition vectors (`--config.transition.num_latents`)
   codebooks:          (K, C) in (1, 256), (1, 512), (2, 256), (2, 512), (4, 256)
@@ -47,7 +47,7 @@ CODEBOOK_VARIANTS = [(1, 256), (1, 512), (2, 256), (2, 512), (4, 256)]
 
 def _train(workdir: Path, data: str, steps: int, books: int, size: int, transition: int) -> float:
     started = time.perf_counter()
-    code = cli.main(["t2lm", "train", f"--config={REPO / 'experiments' / 'configs' / 'vqvae.py'}:tiny",
+    code = cli.main(["t2lm", "train", "--config=vqvae:tiny",
                      f"--workdir={workdir}", f"--config.data.root={data}", f"--config.train.total_steps={steps}",
                      f"--config.optim.decay_steps=({int(steps * 0.8)},)", f"--config.quantizer.num_books={books}",
                      f"--config.quantizer.codebook_size={size}", f"--config.transition.num_latents={transition}",
@@ -120,7 +120,7 @@ def main() -> None:
     lines = ["# VQ-VAE ablations at tiny scale (starter corpus)", "",
              f"Command: `python3 experiments/ablations.py --data={args.data} --workdir={args.workdir} "
              f"--steps={args.steps} --streams={args.streams} --seed={args.seed}`", "",
-             f"Each VQ-VAE: `experiments/configs/vqvae.py:tiny` (width 64, d 64), {args.steps} steps. Test split: "
+             f"Each VQ-VAE: `t2lm_jax/configs/vqvae.py:tiny` (width 64, d 64), {args.steps} steps. Test split: "
              f"{len(windows)} windows of {WINDOW} frames; {args.streams} streams of 2-4 windows decoded from the "
              "VQ-VAE's own codes of each window (no text model). Evaluator: the bundled starter-corpus "
              "evaluator. Ground-truth jerk level "

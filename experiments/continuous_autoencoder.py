@@ -2,7 +2,7 @@
 
     python3 experiments/continuous_autoencoder.py --data=data/starter --steps=1000 [--pose=50]
 
-Same batches (`data.batching.vqvae_batch`, seed 0), same reconstruction loss (`experiments/configs/vqvae.py:demo`
+Same batches (`data.batching.vqvae_batch`, seed 0), same reconstruction loss (`t2lm_jax/configs/vqvae.py:demo`
 weights), AdamW 5e-4 with 200 warm-up steps, batch 64 × 64 frames; `--pose` sets the weight of the pose term
 (mean squared error of root-aligned joints). Prints the validation wrist errors of the arm families (root-aligned,
 mean of both wrists, mm). It separates the quantizer from the auto-encoder and the loss as the cause of one-arm
@@ -41,7 +41,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--pose", type=float, default=0.0, help="weight of the pose term")
     args = parser.parse_args()
-    config = load_config(REPO / "experiments" / "configs" / "vqvae.py", "demo")
+    config = load_config("vqvae", "demo")
     config.loss.pose = args.pose
     train = HumanML3DDataset(args.data, split="train", normalize=True)
     windows = MotionWindows.from_dataset(train, window=64)

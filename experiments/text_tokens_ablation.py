@@ -61,7 +61,7 @@ def main() -> None:
     args = parser.parse_args()
     demo, work = Path(args.demo), Path(args.workdir)
     started = time.perf_counter()
-    code = cli.main(["t2lm", "train", f"--config={REPO / 'experiments' / 'configs' / 't2m.py'}:demo",
+    code = cli.main(["t2lm", "train", "--config=t2m:demo",
                      f"--workdir={work / 't2m_pooled'}", f"--config.data.root={args.data}",
                      f"--config.vqvae_workdir={demo / 'vqvae'}", "--config.text.tokens=0",
                      f"--config.train.total_steps={args.steps}"])

@@ -3,7 +3,7 @@
     python3 -m t2lm_jax.cli prepare --out=data/starter --overwrite     # the starter corpus (~1 min)
     python3 experiments/train_demo.py --data=data/starter --workdir=runs/demo
 
-Runs `t2lm train` with experiments/configs/vqvae.py:demo, then experiments/configs/t2m.py:demo on the VQ-VAE's
+Runs `t2lm train` with t2lm_jax/configs/vqvae.py:demo, then t2lm_jax/configs/t2m.py:demo on the VQ-VAE's
 codes, then `t2lm export` into t2lm_jax/assets/demo_model (what `t2lm generate` uses without --model), and
 writes experiments/results/demo_model.md with the wall times, the final validation metrics, the size of the
 model folder, the per-family reconstruction of the exported VQ-VAE on the validation split
@@ -96,10 +96,9 @@ def main() -> None:
     args = parser.parse_args()
     workdir = Path(args.workdir)
     vqvae_dir, t2m_dir = workdir / "vqvae", workdir / "t2m"
-    configs = REPO / "experiments" / "configs"
-    vqvae_time = _run(["t2lm", "train", f"--config={configs / 'vqvae.py'}:demo", f"--workdir={vqvae_dir}",
+    vqvae_time = _run(["t2lm", "train", "--config=vqvae:demo", f"--workdir={vqvae_dir}",
                        f"--config.data.root={args.data}"])
-    t2m_time = _run(["t2lm", "train", f"--config={configs / 't2m.py'}:demo", f"--workdir={t2m_dir}",
+    t2m_time = _run(["t2lm", "train", "--config=t2m:demo", f"--workdir={t2m_dir}",
                      f"--config.data.root={args.data}", f"--config.vqvae_workdir={vqvae_dir}"])
     _replace_bundled_model(Path(args.out))
     _run(["t2lm", "export", f"--workdir={t2m_dir}", f"--out={args.out}", "--overwrite"])
@@ -111,10 +110,10 @@ def main() -> None:
         "",
         f"Command: `python3 experiments/train_demo.py --data={args.data} --workdir={args.workdir}`",
         "",
-        f"- VQ-VAE (`experiments/configs/vqvae.py:demo`): {_wall(vqvae_dir, vqvae_time)}; validation at "
+        f"- VQ-VAE (`t2lm_jax/configs/vqvae.py:demo`): {_wall(vqvae_dir, vqvae_time)}; validation at "
         f"step {vqvae_eval.get('step')}: MPJPE {vqvae_eval.get('mpjpe_mm', float('nan')):.2f} mm, code usage "
         f"{vqvae_eval.get('usage_book0', float('nan')):.3f} / {vqvae_eval.get('usage_book1', float('nan')):.3f}",
-        f"- Text-to-code (`experiments/configs/t2m.py:demo`): {_wall(t2m_dir, t2m_time)}; validation at "
+        f"- Text-to-code (`t2lm_jax/configs/t2m.py:demo`): {_wall(t2m_dir, t2m_time)}; validation at "
         f"step {t2m_eval.get('step')}: loss {t2m_eval.get('loss', float('nan')):.4f}, teacher-forced code "
         f"accuracy {t2m_eval.get('accuracy', float('nan')):.4f}",
         f"- Model folder `{out.relative_to(REPO) if out.is_relative_to(REPO) else out}`: "

@@ -3,7 +3,7 @@
     python3 experiments/vqvae_families.py --data=data/starter --split=val runs/vq_a runs/vq_b t2lm_jax/assets/demo_model
         [--out=experiments/results/vqvae_families.md]
 
-Each positional argument is a `t2lm train --config=experiments/configs/vqvae.py` workdir (newest checkpoint, or
+Each positional argument is a `t2lm train --config=vqvae` workdir (newest checkpoint, or
 DIR@STEP) or a model folder (`t2lm export`); one table per argument (`t2lm_jax.eval.reconstruction`). With
 --judge the family detectors also judge every reconstruction against its true params.
 """

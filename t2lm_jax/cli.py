@@ -6,9 +6,9 @@ Commands:
             and multi-action transition references, `--size=N --seed=S --transitions=N`;
             `--source=deepmimic`: only the DeepMimic clips shipped with pybullet, `--clips --mirror`)
   info      print the summary of an existing HumanML3D-layout folder (`--data=DIR --split=train`)
-  train     train a stage from an ml_collections config (`--config=experiments/configs/vqvae.py:tiny
-            --workdir=DIR`, stages vqvae, t2m and evaluator, any field overridable: `--config.model.width=128`);
-            resumes from the latest checkpoint in the workdir
+  train     train a stage from an ml_collections config (`--config=vqvae:tiny --workdir=DIR`: a config shipped
+            in t2lm_jax/configs, vqvae, t2m or evaluator, or the path of a config file; any field
+            overridable: `--config.model.width=128`); resumes from the latest checkpoint in the workdir
   export    write the model folder of a finished text-to-code run (`--workdir=T2M_RUN --out=DIR`)
   generate  one continuous motion from sentences and lengths (`--text=... --length=FRAMES`, repeated, or
             `--prompts=FILE`; `--out=DIR`, `--seed`, `--method=concat|independent|blend|transition`,
@@ -16,7 +16,7 @@ Commands:
             motion.gif
   evaluate  the single-action (Guo et al.) and long-term (T2LM) protocols for a model folder
             (`--model=DIR`, default the demo model) with an evaluator folder (`--evaluator=DIR`, from
-            `t2lm train --config=experiments/configs/evaluator.py`) or the official one
+            `t2lm train --config=evaluator`) or the official one
             (`--evaluator_checkpoint=finest.tar --glove=DIR --evaluator_meta=DIR`) on `--data=DIR
             --split=test`; writes `--out=DIR`/results.md and results.json.
             `--protocol=families --prompts=FILE [--seeds=0,1]`: the text-following protocol
@@ -39,6 +39,22 @@ from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
 from t2lm_jax.files import check_output_folder
 
 
+class ConfigFileParser(flags.ArgumentParser):
+    """ml_collections' FILE:ARG parser (`parser`) with FILE a path or the name of a packaged config (`vqvae`,
+    `t2m.py`; `t2lm_jax.train.config_files`)."""
+
+    def __init__(self, parser: flags.ArgumentParser):
+        self.parser = parser
+
+    def parse(self, value):
+        from t2lm_jax.train.config_files import resolve_config_argument
+
+        return self.parser.parse(resolve_config_argument(value))
+
+    def flag_type(self):
+        return self.parser.flag_type()
+
+
 def define_flags() -> flags.FlagValues:
     """A fresh set of the CLI's flags (config overrides are defined on it while it parses)."""
     FLAGS = flags.FlagValues()
@@ -56,8 +72,10 @@ def define_flags() -> flags.FlagValues:
     flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
     flags.DEFINE_string("data", None, "A HumanML3D-layout folder (info, evaluate).", flag_values=FLAGS)
     flags.DEFINE_string("split", "train", "Split name (info; evaluate defaults to test).", flag_values=FLAGS)
-    config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG (train).", flag_values=FLAGS,
+    config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG (train): FILE a packaged "
+                                    "config (vqvae, t2m, evaluator) or a path.", flag_values=FLAGS,
                                     lock_config=True)
+    FLAGS["config"].parser = ConfigFileParser(FLAGS["config"].parser)
     flags.DEFINE_string("workdir", None, "Checkpoints, config and logs of a training run (train, export).",
                         flag_values=FLAGS)
     flags.DEFINE_multi_string("text", [], "A sentence of the stream, in order (generate; repeat the flag).",
@@ -154,7 +172,7 @@ def _one_line(error: BaseException) -> str:
 
 def cmd_train() -> None:
     if not FLAGS["config"].present:
-        raise T2LMError("--config is required (e.g. --config=experiments/configs/vqvae.py:tiny)")
+        raise T2LMError("--config is required (e.g. --config=vqvae:tiny)")
     try:
         config = FLAGS.config
         stage = config.get("stage")

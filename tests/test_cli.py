@@ -81,3 +81,36 @@ def test_prepare_refuses_a_non_empty_folder(tmp_path, capsys, source_flags):
     assert "--overwrite" in capsys.readouterr().err
     assert (tmp_path / "keep.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
+def test_train_finds_the_packaged_configs_from_any_folder_and_reads_paths(tmp_path, monkeypatch, capsys):
+    """--config=NAME:ARG finds a config file of t2lm_jax/configs from any working directory (with or without
+    .py); FILE:ARG with a path reads that file (an existing path wins over a packaged name); a FILE that is
+    neither is one line naming it, exit 2."""
+    from t2lm_jax.configs import t2m, vqvae
+    from t2lm_jax.train.config_files import CONFIG_DIR, load_config
+
+    monkeypatch.chdir(tmp_path)
+    missing = tmp_path / "no_data"
+    for value in ("vqvae:tiny", "vqvae.py:demo", "evaluator:tiny", f"{CONFIG_DIR / 'vqvae.py'}:tiny"):
+        argv = ["t2lm", "train", f"--config={value}", f"--workdir={tmp_path / 'run'}", f"--config.data.root={missing}"]
+        assert cli.main(argv) == 2, value
+        err = capsys.readouterr().err.strip()
+        assert str(missing) in err and len(err.splitlines()) == 1, (value, err)  # loaded, then the data is missing
+    assert cli.main(["t2lm", "train", "--config=t2m.py:tiny", f"--workdir={tmp_path / 'run2'}"]) == 2
+    assert "--config.vqvae_workdir is required" in capsys.readouterr().err
+    # A file of one's own, named like a packaged one: the path is read.
+    (tmp_path / "vqvae.py").write_text("from t2lm_jax.configs import vqvae\n\n\ndef get_config(arg):\n"
+                                       "    config = vqvae.get_config(arg)\n    config.data.root = 'from_my_file'\n"
+                                       "    return config\n")
+    assert cli.main(["t2lm", "train", "--config=vqvae.py:tiny", f"--workdir={tmp_path / 'run3'}"]) == 2
+    assert "from_my_file" in capsys.readouterr().err
+    for value, message in (("nosuch.py:tiny", "nosuch.py: no such config file"),
+                           ("experiments/configs/vqvae.py:tiny", "named without a folder"),
+                           ("vqvae:huge", "'huge'")):
+        assert cli.main(["t2lm", "train", f"--config={value}", f"--workdir={tmp_path / 'run4'}"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1, (value, err)
+    assert not (tmp_path / "run4").exists()
+    assert load_config("t2m", "tiny") == t2m.get_config("tiny")
+    assert load_config(CONFIG_DIR / "vqvae.py", "paper") == vqvae.get_config("paper") == vqvae.get_config()

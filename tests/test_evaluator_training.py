@@ -30,8 +30,7 @@ from t2lm_jax.eval.word_vectors import WordVectorizer
 from t2lm_jax.train import evaluator as stage
 from t2lm_jax.train.checkpoint import read_checkpoint
 
-REPO = Path(__file__).resolve().parents[1]
-CONFIG = f"{REPO / 'experiments' / 'configs' / 'evaluator.py'}:tiny"
+CONFIG = "evaluator.py:tiny"  # the packaged config file, found from any working directory
 
 
 def numpy_contrastive(text, motion, negative_index, weight, margin):

@@ -298,21 +298,18 @@ def test_the_workdir_lock(tmp_path):
 
 
 def test_train_refuses_a_locked_or_reconfigured_workdir_before_loading_data(tmp_path, capsys):
-    import importlib.util
     import socket
 
+    from t2lm_jax.configs import vqvae as vqvae_configs
     from t2lm_jax.train.checkpoint import CONFIG_FILE, config_to_json
 
     workdir, missing = tmp_path / "run", tmp_path / "no_data"
     workdir.mkdir()
-    args = ["t2lm", "train", f"--config={REPO / 'experiments/configs/vqvae.py'}:tiny", f"--workdir={workdir}",
+    args = ["t2lm", "train", f"--config={REPO / 't2lm_jax/configs/vqvae.py'}:tiny", f"--workdir={workdir}",
             f"--config.data.root={missing}"]
     assert cli.main(args) == 2  # a fresh workdir gets as far as the data, which is missing
     assert str(missing) in capsys.readouterr().err
-    spec = importlib.util.spec_from_file_location("vqvae_configs", REPO / "experiments/configs/vqvae.py")
-    configs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(configs)
-    saved = configs.get_config("tiny")
+    saved = vqvae_configs.get_config("tiny")
     saved.data.root, saved.model.width = str(missing), 32
     (workdir / CONFIG_FILE).write_text(config_to_json(saved))
     assert cli.main(args) == 2
@@ -542,7 +539,7 @@ def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, c
     root = tmp_path / "starter"
     build_starter_corpus(root, seed=3, size=16, transitions=0, deepmimic=False, progress=False)
     workdir = tmp_path / "run"
-    code = cli.main(["t2lm", "train", f"--config={REPO / 'experiments/configs/vqvae.py'}:tiny",
+    code = cli.main(["t2lm", "train", "--config=vqvae:tiny",
                      f"--workdir={workdir}", f"--config.data.root={root}", "--config.optim.lr=nan",
                      "--config.data.batch_size=4", "--config.data.val_items=4", "--config.model.width=16",
                      "--config.model.code_dim=16", "--config.train.total_steps=4", "--config.train.progress=False"])

@@ -3,13 +3,14 @@ H1/H2 training → export → generate), the model folder round trip, prompt par
 `t2lm generate` / `t2lm export` on the command line."""
 
 import json
-from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 
 from t2lm_jax import cli
+from t2lm_jax.configs import t2m as t2m_configs
+from t2lm_jax.configs import vqvae as vqvae_configs
 from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.data.starter_corpus import build_starter_corpus
 from t2lm_jax.errors import T2LMError
@@ -20,11 +21,9 @@ from t2lm_jax.motion.representation import mirror_features
 from t2lm_jax.sampling import SamplingConfig
 from t2lm_jax.text.select import load_text_backbone
 from t2lm_jax.train.checkpoint import read_checkpoint
-from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train import text2code as stage
 from t2lm_jax.train.vqvae import train_and_evaluate as train_vqvae
 
-REPO = Path(__file__).resolve().parents[1]
 MAX_FRAMES = 64  # few distinct window lengths: few encoder compilations
 TEXT_TOKENS = 12  # the text-to-code model attends to this many MiniLM token states (the demo model's design)
 
@@ -35,7 +34,7 @@ def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("t2m")
     root = base / "starter"
     build_starter_corpus(root, seed=5, size=32, transitions=0, deepmimic=False, progress=False)
-    vqvae_config = load_config(REPO / "experiments" / "configs" / "vqvae.py", "tiny")
+    vqvae_config = vqvae_configs.get_config("tiny")
     vqvae_config.data.root = str(root)
     vqvae_config.data.batch_size = 8
     vqvae_config.data.val_items = 8
@@ -44,7 +43,7 @@ def runs(tmp_path_factory):
     vqvae_config.train.update(total_steps=10, log_every=5, eval_every=0, checkpoint_every=1000, progress=False)
     train_vqvae(vqvae_config, base / "vqvae")
 
-    config = load_config(REPO / "experiments" / "configs" / "t2m.py", "tiny")
+    config = t2m_configs.get_config("tiny")
     config.vqvae_workdir = str(base / "vqvae")
     config.data.root = str(root)
     config.data.max_frames = MAX_FRAMES

@@ -8,13 +8,12 @@ import numpy as np
 import pytest
 
 from t2lm_jax import cli
+from t2lm_jax.configs import vqvae as vqvae_configs
 from t2lm_jax.data.starter_corpus import build_starter_corpus
-from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train.vqvae import build_vqvae, train_and_evaluate
 
 REPO = Path(__file__).resolve().parents[1]
-CONFIG_FILE = REPO / "experiments" / "configs" / "vqvae.py"
-CONFIG = f"{CONFIG_FILE}:tiny"
+CONFIG = "vqvae:tiny"  # the packaged config file, found from any working directory
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +24,7 @@ def corpus(tmp_path_factory):
 
 
 def tiny_config(root, **train):
-    config = load_config(CONFIG_FILE, "tiny")
+    config = vqvae_configs.get_config("tiny")
     config.data.root = str(root)
     config.data.batch_size = 16
     config.data.val_items = 32
@@ -79,12 +78,12 @@ _EIGHT_DEVICE_SCRIPT = r"""
 import os
 os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=8"
 import jax, numpy as np
-from t2lm_jax.train.config_files import load_config
+from t2lm_jax.configs import vqvae as vqvae_configs
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import adamw_with_warmup_step_decay, create_train_state, make_update_fn
 from t2lm_jax.train.vqvae import build_vqvae, make_loss_fn
 assert jax.device_count() == 8
-config = load_config("experiments/configs/vqvae.py", "tiny")
+config = vqvae_configs.get_config("tiny")
 config.model.width = 16; config.model.code_dim = 16; config.quantizer.codebook_size = 16
 vqvae = build_vqvae(config)
 rng = np.random.default_rng(0)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -28,7 +27,7 @@ def main() -> None:
     parser.add_argument("--window", type=int, default=64)
     parser.add_argument("--steps", type=int, default=3)
     args = parser.parse_args()
-    config = load_config(Path(__file__).resolve().parents[1] / "configs" / "vqvae.py", args.config)
+    config = load_config("vqvae", args.config)
     vqvae = build_vqvae(config)
     mesh = make_mesh()
     optimizer = adamw_with_warmup_step_decay(config.optim.lr, 10, (), grad_clip=config.optim.grad_clip)

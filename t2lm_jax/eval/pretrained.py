@@ -41,7 +41,7 @@ DEFAULT_BATCH = 32  # rows per compiled call (the R-precision pool size)
 __all__ = ["Evaluator", "load_evaluator", "save_evaluator", "MEAN_FILE", "STD_FILE", "INFO_FILE"]
 
 
-# The evaluator trained on the starter corpus (`t2lm train --config=experiments/configs/evaluator.py:demo`),
+# The evaluator trained on the starter corpus (`t2lm train --config=evaluator:demo`),
 # shipped with the package: its word vectors cover the starter corpus' vocabulary only.
 STARTER_EVALUATOR_DIR = Path(__file__).resolve().parents[1] / "assets" / "starter_evaluator"
 

@@ -1,6 +1,6 @@
 """The evaluator stage: Guo et al.'s text-motion matching networks trained on any HumanML3D-layout folder.
 
-    t2lm train --config=experiments/configs/evaluator.py:tiny --workdir=W [--config.data.root=DIR ...]
+    t2lm train --config=evaluator:tiny --workdir=W [--config.data.root=DIR ...]
 
 As in the reference (text-to-motion `train_decomp_v3.py` + `train_tex_mot_match.py`), two phases:
 

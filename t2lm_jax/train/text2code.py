@@ -1,6 +1,6 @@
 """The text-to-code stage: codes precomputed once from a VQ-VAE run, then H1/H2 trained on them.
 
-    t2lm train --config=experiments/configs/t2m.py:tiny --workdir=W --config.vqvae_workdir=V
+    t2lm train --config=t2m:tiny --workdir=W --config.vqvae_workdir=V
 
 1. Codes. Every entry of the train split is encoded once by the VQ-VAE of `config.vqvae_workdir` (its newest
    checkpoint, normalised with the Mean/Std of the data it was trained on) in augmented variants: start

@@ -1,6 +1,6 @@
 """The VQ-VAE stage: loss, validation and `train_and_evaluate(config, workdir)`.
 
-    t2lm train --config=experiments/configs/vqvae.py:tiny --workdir=W
+    t2lm train --config=vqvae:tiny --workdir=W
 
 Train batches come from `data.batching.vqvae_batch` (a pure function of seed and step: random crops,
 time resampling, mirroring); the update is the shared `train.state.make_update_fn` on a data-parallel

@@ -1,16 +1,17 @@
 """VQ-VAE configs: `paper` (T2LM: K=2 books of C=256, d=512, l=4), `tiny` (a CPU smoke run) and `demo` (the
 bundled demo model's VQ-VAE: width and d 128, K=2 books of C=256, the pose and trajectory terms, 6000 steps on a laptop CPU).
 
-    t2lm train --config=experiments/configs/vqvae.py:tiny --workdir=W [--config.model.width=128 ...]
+    t2lm train --config=vqvae:tiny --workdir=W [--config.model.width=128 ...]
     transition-latents ablation: [--config.transition.num_latents=4 --config.transition.prob=0.5]
 """
 
 import ml_collections
 
+from t2lm_jax.configs import common
+
 
 def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
-    if arg not in ("paper", "tiny", "demo"):
-        raise ValueError(f"config argument must be 'paper', 'tiny' or 'demo', got {arg!r}")
+    common.check_arg(arg)
     config = ml_collections.ConfigDict()
     config.stage = "vqvae"
     config.seed = 0
@@ -63,21 +64,8 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     # (360 degrees decoded as 310) when small per-frame errors of the rotation velocity add up. 0: off.
     config.loss.trajectory = 0.0
 
-    config.optim = ml_collections.ConfigDict()
-    config.optim.lr = 2e-4
-    config.optim.warmup_steps = 1000
-    config.optim.decay_steps = (200_000, 250_000)  # x0.5 at each
-    config.optim.decay_factor = 0.5
-    config.optim.weight_decay = 0.0
-    config.optim.grad_clip = 1.0
-
-    config.train = ml_collections.ConfigDict()
-    config.train.total_steps = 300_000
-    config.train.log_every = 100
-    config.train.eval_every = 5_000
-    config.train.checkpoint_every = 5_000
-    config.train.keep = 3
-    config.train.progress = True  # tqdm bar
+    config.optim = common.optim(2e-4, warmup_steps=1000, decay_steps=(200_000, 250_000), grad_clip=1.0)
+    config.train = common.train(300_000, log_every=100)
 
     if arg == "tiny":
         config.data.batch_size = 32

@@ -2,7 +2,7 @@
 AdamW lr 3e-4 with x0.5 step decay, batch 128), `tiny` (a CPU smoke run) and `demo` (the bundled demo model,
 trained on the starter corpus on a laptop CPU; H1 also attends to the 32 first MiniLM token states).
 
-    t2lm train --config=experiments/configs/t2m.py:tiny --workdir=W --config.vqvae_workdir=V
+    t2lm train --config=t2m:tiny --workdir=W --config.vqvae_workdir=V
 
 The number of books, the codebook size and l come from the VQ-VAE run in `vqvae_workdir`; the text width from
 the backbone; the longest code sequence from data.max_frames / l.
@@ -10,14 +10,15 @@ the backbone; the longest code sequence from data.max_frames / l.
 
 import ml_collections
 
+from t2lm_jax.configs import common
+
 
 def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
-    if arg not in ("paper", "tiny", "demo"):
-        raise ValueError(f"config argument must be 'paper', 'tiny' or 'demo', got {arg!r}")
+    common.check_arg(arg)
     config = ml_collections.ConfigDict()
     config.stage = "t2m"
     config.seed = 0
-    config.vqvae_workdir = ""  # required: a finished `t2lm train --config=experiments/configs/vqvae.py` run
+    config.vqvae_workdir = ""  # required: a finished `t2lm train --config=vqvae` run
 
     config.data = ml_collections.ConfigDict()
     config.data.root = "data/starter"
@@ -51,21 +52,8 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.corruption.prob = 0.5  # T2M-GPT's pkeep = 0.5: half of the input code steps replaced at random
     config.corruption.uniform = False  # True: the probability is drawn uniformly in [0, prob) per batch
 
-    config.optim = ml_collections.ConfigDict()
-    config.optim.lr = 3e-4
-    config.optim.warmup_steps = 1000
-    config.optim.decay_steps = (100_000, 130_000)  # x0.5 at each
-    config.optim.decay_factor = 0.5
-    config.optim.weight_decay = 0.0
-    config.optim.grad_clip = 1.0
-
-    config.train = ml_collections.ConfigDict()
-    config.train.total_steps = 150_000
-    config.train.log_every = 100
-    config.train.eval_every = 5_000
-    config.train.checkpoint_every = 5_000
-    config.train.keep = 3
-    config.train.progress = True
+    config.optim = common.optim(3e-4, warmup_steps=1000, decay_steps=(100_000, 130_000), grad_clip=1.0)
+    config.train = common.train(150_000, log_every=100)
 
     if arg == "tiny":
         config.data.batch_size = 16

@@ -2,7 +2,7 @@
 text-to-motion options/train_options.py TrainDecompOptions / TrainTexMotMatchOptions), `tiny` (a CPU smoke
 run) and `demo` (a small evaluator for the starter corpus that trains in minutes on a laptop CPU).
 
-    t2lm train --config=experiments/configs/evaluator.py:tiny --workdir=W [--config.data.root=DIR ...]
+    t2lm train --config=evaluator:tiny --workdir=W [--config.data.root=DIR ...]
     official GloVe vectors instead of MiniLM's static ones: --config.words.source=/path/to/glove
 
 Phase 1 (`decomp`, in W/decomp) pretrains the movement encoder as an autoencoder; phase 2 (`train`, in W)
@@ -12,10 +12,11 @@ for the evaluation protocols is W/evaluator (`t2lm_jax.eval.pretrained.load_eval
 
 import ml_collections
 
+from t2lm_jax.configs import common
+
 
 def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
-    if arg not in ("paper", "tiny", "demo"):
-        raise ValueError(f"config argument must be 'paper', 'tiny' or 'demo', got {arg!r}")
+    common.check_arg(arg)
     config = ml_collections.ConfigDict()
     config.stage = "evaluator"
     config.seed = 0
@@ -52,12 +53,8 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.decomp.steps = 5_000_000  # 0: no pretraining (the movement encoder stays at its initialisation)
     config.decomp.window = 40
     config.decomp.batch_size = 128
-    config.decomp.lr = 1e-4
-    config.decomp.warmup_steps = 0
-    config.decomp.decay_steps = ()
-    config.decomp.decay_factor = 0.5
-    config.decomp.weight_decay = 0.0
-    config.decomp.grad_clip = 0.0  # 0: none (the reference's clipping is commented out)
+    # grad_clip 0: none (the reference's clipping is commented out)
+    config.decomp.update(common.optim(1e-4, warmup_steps=0, decay_steps=(), grad_clip=0.0))
     config.decomp.lambda_sparsity = 0.001
     config.decomp.lambda_smooth = 0.001
     config.decomp.val_items = 1024  # validation windows
@@ -73,26 +70,15 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.loss.margin = 10.0  # reference: --negative_margin 10
     config.loss.exclude_same_text = False  # True: no negative pair between identical captions
 
-    config.optim = ml_collections.ConfigDict()
-    config.optim.lr = 1e-4  # reference: Adam lr 1e-4 per encoder, constant
-    config.optim.warmup_steps = 0
-    config.optim.decay_steps = ()
-    config.optim.decay_factor = 0.5
-    config.optim.weight_decay = 0.0
-    config.optim.grad_clip = 0.5  # reference: clip_grad_norm_(0.5) per encoder
+    # Reference: Adam lr 1e-4 per encoder, constant; clip_grad_norm_(0.5) per encoder.
+    config.optim = common.optim(1e-4, warmup_steps=0, decay_steps=(), grad_clip=0.5)
 
     config.eval = ml_collections.ConfigDict()
     config.eval.pool_size = 32  # R-precision pools (1 true motion + 31 others)
     config.eval.max_items = 4096  # validation rows (one per entry)
 
     # Reference: 300 epochs at batch 32 (about 730 iterations an epoch on HumanML3D's train split).
-    config.train = ml_collections.ConfigDict()
-    config.train.total_steps = 219_000
-    config.train.log_every = 50
-    config.train.eval_every = 5_000
-    config.train.checkpoint_every = 5_000
-    config.train.keep = 3
-    config.train.progress = True
+    config.train = common.train(219_000, log_every=50)
 
     if arg == "tiny":
         config.data.batch_size = 16
