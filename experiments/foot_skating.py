@@ -23,6 +23,7 @@ import numpy as np
 
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import write_text_atomic
 from t2lm_jax.motion import quality
 
 DEFAULT_OUT = Path("experiments/results/foot_skating.md")
@@ -152,10 +153,7 @@ def main(argv: Optional[Sequence[str]] = None) -> str:
             notes.append(f"DeepMimic clips unavailable: {error}")
     command = "python3 experiments/foot_skating.py " + " ".join(argv if argv is not None else sys.argv[1:])
     text = report(sources, args.threshold, command.strip(), args.max_rows, notes)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_name(f".{args.out.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(args.out)
+    write_text_atomic(args.out, text)
     print(text)
     return text
 

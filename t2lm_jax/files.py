@@ -14,6 +14,11 @@ the same checks up front, so a command can refuse a bad `--out` before any work 
 
 Errors of the file system while writing (no space left, read-only, permission denied) become T2LMError naming
 the folder. `read_json` / `read_npy` read inputs with errors that name the file.
+
+Single files (dataset files, cache shards, a run's config, rendered images, reports) are written the same way,
+whole or not at all: `atomic_path(path)` yields a temporary sibling that replaces `path` by a rename when the
+block ends without an error (and is removed otherwise), `atomic_write(path)` the same opened as a binary file;
+`write_bytes_atomic` and `write_text_atomic` write a value in one call.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import BinaryIO, Iterator
 
 from t2lm_jax.errors import T2LMError
 
@@ -167,6 +172,48 @@ def staged_folder(out: str | os.PathLike, overwrite: bool = False, what: str = "
         shutil.rmtree(staging, ignore_errors=True)
         _remove_empty(created)
         raise
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yields the path of an empty temporary file beside `path` (missing parent folders are created) for a
+    writer that opens files by name. When the block ends without an error the file gets the usual permissions
+    (0o666 minus the umask) and replaces `path` by a rename, so a reader sees the old file or the whole new
+    one; on any error it is removed and `path` is left as it was (OSErrors propagate unchanged)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(handle)
+    try:
+        yield Path(temporary)
+        os.chmod(temporary, 0o666 & ~_umask())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, fsync: bool = False) -> Iterator[BinaryIO]:
+    """`atomic_path` with the temporary file open for writing (binary). `fsync`: the data reaches the disk
+    before the rename (the file survives a crash of the machine, not only of the process)."""
+    with atomic_path(path) as temporary, open(temporary, "wb") as stream:
+        yield stream
+        if fsync:
+            stream.flush()
+            os.fsync(stream.fileno())
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Writes `data` to `path` through `atomic_write`; returns the path."""
+    with atomic_write(path) as stream:
+        stream.write(data)
+    return Path(path)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Writes `text` (UTF-8) to `path` through `atomic_write`; returns the path."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def check_input_file(path: str | os.PathLike, what: str) -> Path:

@@ -21,14 +21,13 @@ import dataclasses
 import math
 import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.files import check_output_folder, staged_folder
+from t2lm_jax.files import atomic_write, check_output_folder, staged_folder, write_bytes_atomic
 from t2lm_jax.motion.mocap import check_finite
 from t2lm_jax.motion.representation import FeatureLayout
 
@@ -253,7 +252,7 @@ def write_texts(path: PathLike, captions: Sequence[Caption]) -> None:
     """Writes captions one per line (atomically: a temporary file then a rename)."""
     path = Path(path)
     _check_captions(captions, str(path))
-    _atomic_write_bytes(path, "".join(c.to_line() + "\n" for c in captions).encode("utf-8"))
+    write_bytes_atomic(path, "".join(c.to_line() + "\n" for c in captions).encode("utf-8"))
 
 
 def _check_captions(captions: Sequence[Caption], where: str) -> None:
@@ -336,7 +335,7 @@ def write_split(root: PathLike, split: str, ids: Sequence[str]) -> None:
     """Writes ROOT/SPLIT.txt, one ID per line (atomically)."""
     path = split_path(root, split)
     _check_split_ids(ids, str(path))
-    _atomic_write_bytes(path, "".join(f"{i}\n" for i in ids).encode("utf-8"))
+    write_bytes_atomic(path, "".join(f"{i}\n" for i in ids).encode("utf-8"))
 
 
 def _check_split_ids(ids: Sequence[str], where: str) -> None:
@@ -499,30 +498,9 @@ def write_mean_std(root: PathLike, mean: np.ndarray, std: np.ndarray, joints_num
 # ----------------------------------------------------------------------------------------------------
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _atomic_save_npy(path: Path, array: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npy.tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.save(handle, array, allow_pickle=False)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path) as handle:
+        np.save(handle, array, allow_pickle=False)
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -46,9 +46,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence
 
@@ -74,6 +72,7 @@ from t2lm_jax.data.procedural.body import (
     R_WRIST,
 )
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import write_text_atomic  # reports are written with it (this module's API)
 from t2lm_jax.motion.skeleton import T2M_SKELETON
 
 FPS = 20
@@ -1516,24 +1515,6 @@ def text_following_markdown(results: dict, title: str = "Text following by famil
                      f"{r['judged'][0]}-{r['judged'][1]}: "
                      f"\"{r['text']}\" — expected {r['family']} {json.dumps(r['expected'])}: {r['reason']}")
     return "\n".join(lines) + "\n"
-
-
-def write_text_atomic(path, text: str) -> Path:
-    """Writes `text` to `path` through a temporary sibling and a rename (the file appears whole or not)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(temporary, 0o666 & ~mask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def to_json_text(value) -> str:

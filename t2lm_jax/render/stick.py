@@ -15,15 +15,15 @@ size centred on the (1 s moving-average) root; "auto" picks "fixed" when the roo
 
 Units are metres (grid, margins, the 3 m rule): scale KIT-ML's millimetre joints by 1/1000 first.
 
-Files are written to a temporary file in the destination folder and renamed into place, so an error
-never leaves a partial file. User errors raise `T2LMError` naming the value or file.
+Files are written to a temporary file in the destination folder and renamed into place
+(`t2lm_jax.files.atomic_path`), so an error never leaves a partial file. User errors raise `T2LMError` naming
+the value or file.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import tempfile
 import textwrap
 from pathlib import Path
 from typing import Optional, Sequence, Union
@@ -31,6 +31,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import atomic_path
 from t2lm_jax.motion.skeleton import KIT_SKELETON, T2M_SKELETON, Skeleton
 
 PathLike = Union[str, os.PathLike]
@@ -130,18 +131,13 @@ def _check_segments(segments, num_frames: int) -> list[tuple[str, int, int]]:
 
 
 def _atomic_write(path: Path, write) -> Path:
-    """Calls write(temporary path) then renames it onto `path`; removes the temporary file on error."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix + ".tmp", dir=path.parent)
-    os.close(fd)
+    """Calls write(temporary path) and renames it onto `path` (`files.atomic_path`); T2LMError naming `path`
+    for an error of the file system."""
     try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException as error:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        if isinstance(error, OSError):
-            raise T2LMError(f"{path}: cannot write ({error.strerror or error})") from None
-        raise
+        with atomic_path(path) as tmp:
+            write(str(tmp))
+    except OSError as error:
+        raise T2LMError(f"{path}: cannot write ({error.strerror or error})") from None
     return path
 
 

@@ -3,9 +3,9 @@
 Layout: ``ROOT/<backbone name>/<weights hash[:16]>/`` holds ``backbone.json`` (name, full weights hash, dim)
 and shards ``shard-<uuid>.npz``, each with ``keys`` (hex SHA-256 of ``name \\0 weights_hash \\0 text``,
 ``<U64[n]``) and ``embeddings`` (float32 ``[n, dim]``). Each shard is written to a temporary file in the same
-folder and renamed into place (``os.replace``), so a reader never sees a partial shard and an interrupted
-write leaves nothing behind. Different weights hashes live in different folders: embeddings made with other
-weights are never read. ``compact`` merges a folder's shards into one.
+folder and renamed into place (``t2lm_jax.files.atomic_write``), so a reader never sees a partial shard and an
+interrupted write leaves nothing behind. Different weights hashes live in different folders: embeddings made
+with other weights are never read. ``compact`` merges a folder's shards into one.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import hashlib
 import json
 import os
 import re
-import tempfile
 import uuid
 import warnings
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from t2lm_jax.errors import T2LMError, first_line
+from t2lm_jax.files import atomic_write
 
 __all__ = [
     "TextBackbone",
@@ -68,23 +68,6 @@ def text_key(backbone_name: str, weights_hash: str, text: str) -> str:
 def _safe_name(name: str) -> str:
     cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
     return cleaned or "backbone"
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Calls ``write(file object)`` on a temporary file beside ``path``, then renames it to ``path``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 class _Folder:
@@ -187,13 +170,15 @@ class EmbeddingCache:
         info_path = index.path / _INFO_FILE
         if not info_path.is_file():
             info = {"name": backbone_name, "weights_hash": weights_hash, "dim": dim}
-            _atomic_write(info_path, lambda f: f.write((json.dumps(info, indent=2) + "\n").encode()))
+            with atomic_write(info_path, fsync=True) as stream:
+                stream.write((json.dumps(info, indent=2) + "\n").encode())
         keys = np.array([text_key(backbone_name, weights_hash, text) for text in texts], dtype="<U64")
         self._write_shard(index, keys, embeddings)
 
     def _write_shard(self, index: _Folder, keys: np.ndarray, embeddings: np.ndarray) -> Path:
         shard = index.path / f"shard-{uuid.uuid4().hex}.npz"
-        _atomic_write(shard, lambda f: np.savez(f, keys=keys, embeddings=embeddings))
+        with atomic_write(shard, fsync=True) as stream:
+            np.savez(stream, keys=keys, embeddings=embeddings)
         index.shards.add(shard.name)
         for key, vector in zip(keys.tolist(), embeddings):
             index.vectors[key] = vector

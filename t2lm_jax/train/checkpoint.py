@@ -16,7 +16,7 @@ from typing import Any
 import orbax.checkpoint as ocp
 
 from t2lm_jax.errors import T2LMError, first_line
-from t2lm_jax.files import read_json
+from t2lm_jax.files import read_json, write_text_atomic
 
 from t2lm_jax.train.state import abstract_state as _abstract_state
 
@@ -77,9 +77,7 @@ class Checkpointer:
     def _write_config(self, replace: bool = False) -> None:
         if self.config is None or (self.config_path.exists() and not replace):
             return
-        tmp = self.config_path.with_suffix(".json.tmp")
-        tmp.write_text(config_to_json(self.config) + "\n")
-        os.replace(tmp, self.config_path)
+        write_text_atomic(self.config_path, config_to_json(self.config) + "\n")
 
     def record_config(self) -> None:
         """Replaces WORKDIR/config.json by this checkpointer's config: a resume accepted with changes in fields

@@ -38,6 +38,7 @@ from tqdm.auto import tqdm
 from t2lm_jax.data.batching import mirror_permutation
 from t2lm_jax.data.humanml3d import HumanML3DDataset, read_mean_std
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.files import atomic_write
 from t2lm_jax.models.text2code import (
     Text2Code,
     Text2CodeConfig,
@@ -146,12 +147,10 @@ class CodeSet:
     def save(self, path: Path) -> None:
         tokens = {} if self.token_states is None else {"token_states": self.token_states,
                                                          "token_mask": self.token_mask}
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as handle:
+        with atomic_write(path) as handle:
             np.savez(handle, codes=self.codes, lengths=self.lengths, item_variant=self.item_variant,
                      item_text=self.item_text, texts=np.array(self.texts, dtype=str), text_emb=self.text_emb,
                      meta=np.array(json.dumps(self.meta, sort_keys=True)), **tokens)
-        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: Path) -> "CodeSet":
