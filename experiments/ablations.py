@@ -31,13 +31,13 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from t2lm_jax import cli  # noqa: E402
+from t2lm_jax.configs import vqvae as vqvae_configs  # noqa: E402
 from t2lm_jax.data.humanml3d import HumanML3DDataset  # noqa: E402
 from t2lm_jax.eval import metrics as m  # noqa: E402
 from t2lm_jax.eval.pretrained import STARTER_EVALUATOR_DIR, load_evaluator  # noqa: E402
 from t2lm_jax.eval.protocol import GroundTruthWindows, decode_stream, long_term_scores  # noqa: E402
-from t2lm_jax.models.bundle import T2LMModel  # noqa: E402
 from t2lm_jax.motion.representation import features_to_joints  # noqa: E402
+from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402
 from t2lm_jax.train.text2code import load_vqvae_run  # noqa: E402
 
 WINDOW = 64
@@ -47,19 +47,15 @@ CODEBOOK_VARIANTS = [(1, 256), (1, 512), (2, 256), (2, 512), (4, 256)]
 
 def _train(workdir: Path, data: str, steps: int, books: int, size: int, transition: int) -> float:
     started = time.perf_counter()
-    code = cli.main(["t2lm", "train", "--config=vqvae:tiny",
-                     f"--workdir={workdir}", f"--config.data.root={data}", f"--config.train.total_steps={steps}",
-                     f"--config.optim.decay_steps=({int(steps * 0.8)},)", f"--config.quantizer.num_books={books}",
-                     f"--config.quantizer.codebook_size={size}", f"--config.transition.num_latents={transition}",
-                     "--config.train.progress=False"])
-    if code:
-        raise SystemExit(code)
+    config = vqvae_configs.get_config("tiny")
+    config.data.root = data
+    config.train.total_steps = steps
+    config.optim.decay_steps = (int(steps * 0.8),)
+    config.quantizer.num_books, config.quantizer.codebook_size = books, size
+    config.transition.num_latents = transition
+    config.train.progress = False
+    train_and_evaluate(config, workdir)
     return time.perf_counter() - started
-
-
-def _as_model(run) -> T2LMModel:
-    """A model folder stand-in around a VQ-VAE run (only the decoding parts are used)."""
-    return T2LMModel(run.vqvae, run.params, run.extra, None, None, run.mean, run.std, "minilm", WINDOW, WINDOW)
 
 
 def _score(run, evaluator, windows: np.ndarray, streams: list[list[int]], ground_truth, seed: int) -> dict:
@@ -73,9 +69,9 @@ def _score(run, evaluator, windows: np.ndarray, streams: list[list[int]], ground
     lengths = np.full(len(windows), WINDOW)
     fid_vq = m.frechet_distance(evaluator.embed_motions(recon, lengths), evaluator.embed_motions(windows, lengths))
     error = float(m.mpjpe(features_to_joints(recon.astype(np.float32)), features_to_joints(windows)))
-    model = _as_model(run)
     method = "transition" if vqvae.transition_latents else "concat"
-    decoded = [decode_stream(model, [codes[i] for i in stream], method) for stream in streams]
+    decoder = run.decoder
+    decoded = [decode_stream(decoder, [codes[i] for i in stream], method) for stream in streams]
     scores = long_term_scores(evaluator, decoded, ground_truth, np.random.default_rng(seed))
     return {"MPJPE": error, "FID_VQ": fid_vq, **scores}
 

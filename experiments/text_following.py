@@ -60,12 +60,11 @@ def main(argv: Optional[Sequence[str]] = None) -> str:
             raise T2LMError(f"{args.prompts}: {len(clashes)} prompt(s) identical to a caption of {args.corpus}: "
                             f"{listed}")
 
-    from t2lm_jax.generate import load_demo_model
-    from t2lm_jax.models.bundle import load_model
+    from t2lm_jax.generate import Generator
 
     started = time.perf_counter()
-    model = load_model(args.model) if args.model else load_demo_model()
-    results = families.text_following(model, streams, seeds=seeds, method=args.method, progress=True)
+    generator = Generator.load(args.model, method=args.method)
+    results = families.text_following(generator, streams, seeds=seeds, progress=True)
     seconds = time.perf_counter() - started
     command = "python3 experiments/text_following.py " + " ".join(
         shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))

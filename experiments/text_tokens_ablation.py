@@ -22,9 +22,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from t2lm_jax import cli  # noqa: E402
+from t2lm_jax.configs import t2m as t2m_configs  # noqa: E402
 from t2lm_jax.eval import families  # noqa: E402
-from t2lm_jax.models.bundle import load_model  # noqa: E402
+from t2lm_jax.generate import Generator  # noqa: E402
+from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402
 from t2lm_jax.train.text2code import export_model  # noqa: E402
 
 HELDOUT = REPO / "experiments" / "text_following" / "heldout.json"
@@ -61,19 +62,18 @@ def main() -> None:
     args = parser.parse_args()
     demo, work = Path(args.demo), Path(args.workdir)
     started = time.perf_counter()
-    code = cli.main(["t2lm", "train", "--config=t2m:demo",
-                     f"--workdir={work / 't2m_pooled'}", f"--config.data.root={args.data}",
-                     f"--config.vqvae_workdir={demo / 'vqvae'}", "--config.text.tokens=0",
-                     f"--config.train.total_steps={args.steps}"])
-    if code:
-        raise SystemExit(code)
+    config = t2m_configs.get_config("demo")
+    config.data.root, config.vqvae_workdir = args.data, str(demo / "vqvae")
+    config.text.tokens = 0
+    config.train.total_steps = args.steps
+    train_and_evaluate(config, work / "t2m_pooled")
     train_seconds = time.perf_counter() - started
     streams = families.load_prompt_streams(HELDOUT)
     rows, details = [], []
     for name, run in (("pooled embedding only (tokens 0, the paper)", work / "t2m_pooled"),
                       ("pooled + 32 token states (the demo model)", demo / "t2m")):
         folder = export_model(run, work / f"model_{run.name}", step=args.steps, overwrite=True)
-        results = families.text_following(load_model(folder), streams, seeds=(0, 1))
+        results = families.text_following(Generator.load(folder), streams, seeds=(0, 1))
         summary = families.text_following_summary(results)
         rows.append(_row(name, summary))
         details.append((name, summary))

@@ -3,10 +3,11 @@
     python3 -m t2lm_jax.cli prepare --out=data/starter --overwrite     # the starter corpus (~1 min)
     python3 experiments/train_demo.py --data=data/starter --workdir=runs/demo
 
-Runs `t2lm train` with t2lm_jax/configs/vqvae.py:demo, then t2lm_jax/configs/t2m.py:demo on the VQ-VAE's
-codes, then `t2lm export` into t2lm_jax/assets/demo_model (what `t2lm generate` uses without --model), and
-writes experiments/results/demo_model.md with the wall times, the final validation metrics, the size of the
-model folder, the per-family reconstruction of the exported VQ-VAE on the validation split
+Trains (`t2lm_jax.train.stages.train_and_evaluate`, what `t2lm train` runs) t2lm_jax/configs/vqvae.py:demo,
+then t2lm_jax/configs/t2m.py:demo on the VQ-VAE's codes, then exports (`t2lm export`) into
+t2lm_jax/assets/demo_model (what `t2lm generate` uses without --model), and writes
+experiments/results/demo_model.md with the wall times, the final validation metrics, the size of the model
+folder, the per-family reconstruction of the exported VQ-VAE on the validation split
 (`t2lm_jax.eval.reconstruction`) and the text-following pass rates on the held-out prompts
 (`t2lm_jax.eval.families`, experiments/text_following/heldout.json; the full report goes to
 experiments/results/text_following.md). Both runs resume from their workdirs if interrupted.
@@ -23,10 +24,14 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from t2lm_jax import cli  # noqa: E402
+from t2lm_jax.configs import t2m as t2m_configs  # noqa: E402
+from t2lm_jax.configs import vqvae as vqvae_configs  # noqa: E402
+from t2lm_jax.errors import T2LMError  # noqa: E402
 from t2lm_jax.eval import families  # noqa: E402
 from t2lm_jax.eval.reconstruction import family_reconstruction, reconstruction_markdown  # noqa: E402
-from t2lm_jax.models.bundle import load_model  # noqa: E402
+from t2lm_jax.generate import Generator  # noqa: E402
+from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402
+from t2lm_jax.train.text2code import export_model  # noqa: E402
 
 DEMO_DIR = REPO / "t2lm_jax" / "assets" / "demo_model"
 HELDOUT = REPO / "experiments" / "text_following" / "heldout.json"
@@ -76,12 +81,9 @@ def _wall(workdir: Path, call_seconds: float) -> str:
             f"({call_seconds:.1f} s in this call)")
 
 
-def _run(argv: list[str]) -> float:
-    print("+ t2lm " + " ".join(argv[1:]), flush=True)
+def _timed(function, *args, **kwargs) -> float:
     started = time.perf_counter()
-    code = cli.main(argv)
-    if code:
-        raise SystemExit(code)
+    function(*args, **kwargs)
     return time.perf_counter() - started
 
 
@@ -96,12 +98,16 @@ def main() -> None:
     args = parser.parse_args()
     workdir = Path(args.workdir)
     vqvae_dir, t2m_dir = workdir / "vqvae", workdir / "t2m"
-    vqvae_time = _run(["t2lm", "train", "--config=vqvae:demo", f"--workdir={vqvae_dir}",
-                       f"--config.data.root={args.data}"])
-    t2m_time = _run(["t2lm", "train", "--config=t2m:demo", f"--workdir={t2m_dir}",
-                     f"--config.data.root={args.data}", f"--config.vqvae_workdir={vqvae_dir}"])
+    vqvae_config = vqvae_configs.get_config("demo")
+    vqvae_config.data.root = args.data
+    print(f"+ training {vqvae_dir} (vqvae:demo)", flush=True)
+    vqvae_time = _timed(train_and_evaluate, vqvae_config, vqvae_dir)
+    t2m_config = t2m_configs.get_config("demo")
+    t2m_config.data.root, t2m_config.vqvae_workdir = args.data, str(vqvae_dir)
+    print(f"+ training {t2m_dir} (t2m:demo)", flush=True)
+    t2m_time = _timed(train_and_evaluate, t2m_config, t2m_dir)
     _replace_bundled_model(Path(args.out))
-    _run(["t2lm", "export", f"--workdir={t2m_dir}", f"--out={args.out}", "--overwrite"])
+    export_model(t2m_dir, args.out, overwrite=True)
     out = Path(args.out)
     sizes = {path.name: path.stat().st_size for path in sorted(out.iterdir())}
     vqvae_eval, t2m_eval = _last_eval(vqvae_dir), _last_eval(t2m_dir)
@@ -124,16 +130,15 @@ def main() -> None:
         "that may have been running other jobs at the same time.)",
         "",
     ]
-    model = load_model(out)
-    rows = family_reconstruction(model.vqvae, model.vqvae_params, model.vqvae_extra, model.mean, model.std,
-                                 args.data, "val")
+    generator = Generator.load(out)
+    rows = family_reconstruction(generator.model, args.data, "val")
     lines += ["## Per-family reconstruction (VQ-VAE, validation split, whole motions, mm)", "",
               reconstruction_markdown(rows), ""]
     streams = families.load_prompt_streams(HELDOUT)
     clashes = families.corpus_caption_clashes(streams, args.data)
     if clashes:
         raise SystemExit(f"{HELDOUT}: prompts identical to captions of {args.data}: {clashes[:5]}")
-    results = families.text_following(model, streams, seeds=(0, 1))
+    results = families.text_following(generator, streams, seeds=(0, 1))
     results.update(model=str(out), prompts=str(HELDOUT.relative_to(REPO)))
     report = families.text_following_markdown(results, title="Text following by family")
     families.write_text_atomic(Path(args.following), report)
@@ -153,4 +158,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except T2LMError as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(2)

@@ -22,17 +22,16 @@ from t2lm_jax.eval.reconstruction import family_reconstruction, reconstruction_m
 
 
 def load(source: str):
-    """(vqvae, params, extra, mean, std, description) of a workdir[@step] or a model folder."""
+    """(auto-encoder, description) of a workdir[@step] (its `VQVAERun`) or a model folder (its `T2LMModel`)."""
     path, _, step = source.partition("@")
     if (Path(path) / "model.json").is_file():
         from t2lm_jax.models.bundle import load_model
 
-        model = load_model(path)
-        return model.vqvae, model.vqvae_params, model.vqvae_extra, model.mean, model.std, f"model folder {path}"
+        return load_model(path), f"model folder {path}"
     from t2lm_jax.train.text2code import load_vqvae_run
 
     run = load_vqvae_run(path, int(step) if step else None)
-    return run.vqvae, run.params, run.extra, run.mean, run.std, f"VQ-VAE run {path}, step {run.step}"
+    return run, f"VQ-VAE run {path}, step {run.step}"
 
 
 def main() -> None:
@@ -47,8 +46,8 @@ def main() -> None:
     sections = []
     for source in args.sources:
         started = time.perf_counter()
-        vqvae, params, extra, mean, std, description = load(source)
-        rows = family_reconstruction(vqvae, params, extra, mean, std, args.data, args.split, judge=args.judge)
+        autoencoder, description = load(source)
+        rows = family_reconstruction(autoencoder, args.data, args.split, judge=args.judge)
         table = reconstruction_markdown(rows)
         section = (f"### {description}\n\nsplit `{args.split}` of `{args.data}`, whole motions, errors in mm "
                    f"({time.perf_counter() - started:.1f} s)\n\n{table}\n")

@@ -175,22 +175,13 @@ def cmd_train() -> None:
         raise T2LMError("--config is required (e.g. --config=vqvae:tiny)")
     try:
         config = FLAGS.config
-        stage = config.get("stage")
+        config.get("stage")  # the file is loaded here
     except OSError as error:  # ml_collections reports a config file it could not load lazily
         last_line = [line for line in str(error).splitlines() if line.strip()][-1].strip()
         raise T2LMError(f"--config: {last_line}") from None
     workdir = _require("workdir")
-    from t2lm_jax.train.loop import check_resumable
+    from t2lm_jax.train.stages import train_and_evaluate
 
-    check_resumable(workdir, config)  # a file, a locked workdir, another run's config: before minutes of loading
-    if stage == "vqvae":
-        from t2lm_jax.train.vqvae import train_and_evaluate
-    elif stage == "t2m":
-        from t2lm_jax.train.text2code import train_and_evaluate
-    elif stage == "evaluator":
-        from t2lm_jax.train.evaluator import train_and_evaluate
-    else:
-        raise T2LMError(f"--config: unknown stage {stage!r} (known: vqvae, t2m, evaluator)")
     train_and_evaluate(config, workdir)
 
 
@@ -220,24 +211,20 @@ def _prompts():
 def cmd_generate() -> None:
     import time
 
-    from t2lm_jax.generate import check_seed, generate, load_demo_model, write_outputs
-    from t2lm_jax.models.bundle import load_model
-    from t2lm_jax.sampling import SamplingConfig
+    from t2lm_jax.generate import Generator, check_seed, write_outputs
 
     out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before any work
     check_seed(FLAGS.seed)
     prompts = _prompts()
-    sampling = SamplingConfig(method="greedy" if FLAGS.greedy else "sample", temperature=FLAGS.temperature,
-                              top_k=FLAGS.top_k, top_p=FLAGS.top_p)
+    sampling = _sampling()
     started = time.perf_counter()
-    model = load_model(FLAGS.model) if FLAGS.model else load_demo_model()
-    motion = generate(model, prompts, seed=FLAGS.seed, method=FLAGS.method, sampling=sampling,
-                      blend_frames=FLAGS.blend_frames)
+    generator = Generator.load(FLAGS.model, sampling=sampling, method=FLAGS.method, blend_frames=FLAGS.blend_frames)
+    motion = generator.generate(prompts, seed=FLAGS.seed)
     generated = time.perf_counter()
     folder = write_outputs(motion, out, overwrite=FLAGS.overwrite, gif=FLAGS.gif)
     for index, segment in enumerate(motion.segments, start=1):
         rounding = "" if segment.frames == segment.requested_frames else (
-            f" (asked {segment.requested_frames}, rounded to a multiple of {model.frames_per_code})")
+            f" (asked {segment.requested_frames}, rounded to a multiple of {generator.model.frames_per_code})")
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames{rounding}  "
               f"{segment.text}")
     files = "joints.npy, features.npy, segments.json" + (", motion.gif" if FLAGS.gif else "")
@@ -276,7 +263,7 @@ def _seeds() -> list[int]:
 
 
 def _sampling():
-    from t2lm_jax.sampling import SamplingConfig
+    from t2lm_jax.sampler import SamplingConfig
 
     return SamplingConfig(method="greedy" if FLAGS.greedy else "sample", temperature=FLAGS.temperature,
                           top_k=FLAGS.top_k, top_p=FLAGS.top_p)
@@ -302,18 +289,17 @@ def cmd_evaluate_families() -> None:
     streams = families.load_prompt_streams(FLAGS.prompts) if FLAGS.prompts else None
     seeds = _seeds()
     sampling = _sampling()
-    model = None
+    generator = None
     if streams is not None:
-        from t2lm_jax.generate import load_demo_model
-        from t2lm_jax.models.bundle import load_model
+        from t2lm_jax.generate import Generator
 
-        model = load_model(FLAGS.model) if FLAGS.model else load_demo_model()
-        families.check_stream_lengths(model, streams)
+        generator = Generator.load(FLAGS.model, sampling=sampling, method=FLAGS.method)
+        families.check_stream_lengths(generator, streams)
     split = FLAGS.split if FLAGS["split"].present else "test"
     calibration = families.calibrate(FLAGS.data, split) if FLAGS.data else None
     results, parts = None, []
     if streams is not None:
-        results = families.text_following(model, streams, seeds=seeds, method=FLAGS.method, sampling=sampling)
+        results = families.text_following(generator, streams, seeds=seeds)
         results.update(model=FLAGS.model or "bundled demo model", prompts=FLAGS.prompts)
         parts.append(families.text_following_markdown(
             results, title=f"Text following of {results['model']} on {FLAGS.prompts}"))
@@ -346,10 +332,9 @@ def cmd_evaluate() -> None:
     if FLAGS["seeds"].present:
         raise T2LMError("--seeds applies to --protocol=families only (the other protocols use --seed)")
     from t2lm_jax.data.humanml3d import HumanML3DDataset
-    from t2lm_jax.eval.protocol import BatchGenerator, long_term_protocol, single_action_protocol, write_report
-    from t2lm_jax.generate import check_seed, load_demo_model
-    from t2lm_jax.models.bundle import load_model
-    from t2lm_jax.sampling import LONG_TERM_METHODS
+    from t2lm_jax.decode import LONG_TERM_METHODS
+    from t2lm_jax.eval.protocol import long_term_protocol, single_action_protocol, write_report
+    from t2lm_jax.generate import Generator, check_seed
 
     out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before minutes of work
     check_seed(FLAGS.seed)
@@ -366,8 +351,7 @@ def cmd_evaluate() -> None:
     split = FLAGS.split if FLAGS["split"].present else "test"
     dataset = HumanML3DDataset(_require("data"), split=split, normalize=False)
     evaluator = _evaluator()
-    model = load_model(FLAGS.model) if FLAGS.model else load_demo_model()
-    generator = BatchGenerator(model)
+    generator = Generator.load(FLAGS.model, sampling=_sampling(), blend_frames=FLAGS.blend_frames)
     results = {"data": str(dataset.root), "split": split, "model": FLAGS.model or "bundled demo model",
                "evaluator": FLAGS.evaluator or FLAGS.evaluator_checkpoint, "seed": FLAGS.seed}
     if "single" in protocols:
@@ -375,7 +359,7 @@ def cmd_evaluate() -> None:
                                                    seed=FLAGS.seed, mm_texts=FLAGS.mm_texts)
     if "long" in protocols:
         results["long"] = long_term_protocol(generator, evaluator, dataset, num_streams=FLAGS.streams,
-                                             methods=FLAGS.methods, seed=FLAGS.seed, blend_frames=FLAGS.blend_frames)
+                                             methods=FLAGS.methods, seed=FLAGS.seed)
     folder = write_report(results, out, title=f"Evaluation of {results['model']} on {dataset.root} ({split})",
                           overwrite=FLAGS.overwrite)
     print((folder / "results.md").read_text())

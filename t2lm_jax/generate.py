@@ -1,19 +1,21 @@
-"""Sentences with lengths in, one continuous motion out: the product behind `t2lm generate`.
+"""Sentences with lengths in, one continuous motion out: the `Generator` behind `t2lm generate`, the
+evaluation protocols and the experiments.
 
-    from t2lm_jax.generate import Prompt, generate, load_demo_model, write_outputs
-    model = load_demo_model()
-    motion = generate(model, [Prompt("a person waves with the right hand", 80),
-                              Prompt("a person walks forward", 120)], seed=0)
+    from t2lm_jax.generate import Generator, Prompt, write_outputs
+    generator = Generator.load()              # the bundled demo model; Generator.load("DIR") for a model folder
+    motion = generator.generate([Prompt("a person waves with the right hand", 80),
+                                 Prompt("a person walks forward", 120)], seed=0)
     write_outputs(motion, "out/demo")
 
 Every sentence is embedded by the model's frozen text backbone, all sentences' codes are sampled in one
-batch (`sampling.sample_codes`), and the code sequences are decoded by `method`:
+batch (`CodeSampler.sample`), and the code sequences are decoded by `method` (`MotionDecoder.decode`):
   concat      (default, T2LM) concatenate the codes in order and decode once
   independent decode each sentence alone, concatenate the frames
   blend       independent + a linear cross-fade of `blend_frames` frames at each junction
   transition  the VQ-VAE's learned transition latents inserted between the sentences (needs a VQ-VAE
               trained with random substitution)
-Lengths are frames at 20 fps; each is rounded to the nearest multiple of l = 4 frames (one code step) and the
+One length policy (`Generator.frames`): lengths are frames at 20 fps, each rounded to the nearest multiple
+of l = 4 frames (one code step, halves up), and a length outside the model's trained range is an error; the
 rounding is reported in `Segment.requested_frames` / `Segment.frames`.
 """
 
@@ -31,10 +33,11 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import staged_folder
+from t2lm_jax.decode import LONG_TERM_METHODS, junction_frames
 from t2lm_jax.models.bundle import T2LMModel, load_model
 from t2lm_jax.motion.representation import features_to_joints
-from t2lm_jax.sampling import LONG_TERM_METHODS, SamplingConfig, junction_frames, long_term_decode, sample_codes
-from t2lm_jax.text.features import text_features
+from t2lm_jax.sampler import SamplingConfig
+from t2lm_jax.text.features import pad_rows, select_rows, text_features
 
 METHODS = LONG_TERM_METHODS
 FPS = 20
@@ -141,28 +144,6 @@ def check_seed(seed, name: str = "--seed") -> int:
     return int(seed)
 
 
-def rounded_frames(model: T2LMModel, prompts: Sequence[Prompt]) -> list[int]:
-    """Each prompt's length rounded to the nearest multiple of l (halves up); T2LMError for empty text,
-    non-integer lengths or lengths outside the model's trained range [min_frames, max_frames]."""
-    if not prompts:
-        raise T2LMError("no sentences given")
-    step = model.frames_per_code
-    out = []
-    for index, prompt in enumerate(prompts):
-        where = f"sentence {index + 1}"
-        if not isinstance(prompt.text, str) or not prompt.text.strip():
-            raise T2LMError(f"{where}: empty text")
-        if isinstance(prompt.frames, bool) or not isinstance(prompt.frames, (int, np.integer)):
-            raise T2LMError(f"{where} ({prompt.text!r}): length must be an integer number of frames, "
-                            f"got {prompt.frames!r}")
-        frames = int(prompt.frames + step // 2) // step * step
-        if not model.min_frames <= frames <= model.max_frames:
-            raise T2LMError(f"{where} ({prompt.text!r}): length {prompt.frames} frames is outside the trained "
-                            f"range {model.min_frames}..{model.max_frames} frames (20 fps)")
-        out.append(frames)
-    return out
-
-
 @functools.lru_cache(maxsize=4)
 def _text_backbone(spec: str):
     """The (cached-embedding) backbone of a spec, loaded once per process."""
@@ -171,37 +152,118 @@ def _text_backbone(spec: str):
     return load_text_backbone(spec)
 
 
-def _sentence_spans(features: np.ndarray, spans, method: str):
+def _sentence_spans(num_frames: int, spans, method: str):
     """Per-sentence frame ranges for the output: a blend's cross-faded frames are split between its two
     sentences at the middle of each cross-fade; other methods' segments are kept."""
     if method != "blend":
         return spans
-    cuts = [0, *junction_frames(spans), len(features)]
+    cuts = [0, *junction_frames(spans), num_frames]
     return [(cuts[i], cuts[i + 1]) for i in range(len(spans))]
 
 
-def generate(model: T2LMModel, prompts: Sequence[Prompt], seed: int = 0, method: str = "concat",
-             sampling: SamplingConfig = SamplingConfig(), blend_frames: int = 8, backbone=None) -> GeneratedMotion:
-    """One continuous motion for a stream of prompts (see the module docstring). Deterministic for a seed.
-    backbone: the text backbone to embed with (default: the model's, with the on-disk embedding cache)."""
-    if method not in METHODS:
-        raise T2LMError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    check_seed(seed)
-    frames = rounded_frames(model, prompts)
-    backbone = backbone or _text_backbone(model.text_backbone)
-    text = text_features(backbone, [prompt.text.strip() for prompt in prompts], model.text2code.text_tokens)
-    steps = np.array([f // model.frames_per_code for f in frames], np.int32)
-    codes = np.asarray(sample_codes(model.text2code, model.text2code_params, text, steps,
-                                    jax.random.PRNGKey(seed), sampling))
-    code_segments = [codes[i, :steps[i]] for i in range(len(prompts))]
-    normalized, spans = long_term_decode(model.vqvae, model.vqvae_params, model.vqvae_extra, code_segments, method,
-                                         blend_frames)
-    spans = _sentence_spans(normalized, spans, method)
-    features = (np.asarray(normalized, np.float32) * model.std + model.mean).astype(np.float32)
-    joints = np.asarray(features_to_joints(features, joints_num=model.joints_num), np.float32)
-    segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n))
-                for prompt, (start, end), n in zip(prompts, spans, frames)]
-    return GeneratedMotion(features, joints, code_segments, segments, method, int(seed), sampling)
+class Generator:
+    """A model (`T2LMModel`: its `CodeSampler` and `MotionDecoder`) with how to sample and decode: texts and
+    lengths in, motion and segments out.
+
+    sampling: `SamplingConfig`. method / blend_frames: the long-term decode of `generate`. backbone: the text
+    backbone to embed with (default: the model's, with the on-disk embedding cache), loaded on first use.
+    """
+
+    def __init__(self, model: T2LMModel, sampling: SamplingConfig = SamplingConfig(), method: str = "concat",
+                 blend_frames: int = 8, backbone=None):
+        if method not in METHODS:
+            raise T2LMError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        if not isinstance(sampling, SamplingConfig):
+            raise T2LMError(f"sampling must be a SamplingConfig, got {type(sampling).__name__}")
+        self.model = model
+        self.sampling = sampling
+        self.method = method
+        self.blend_frames = blend_frames
+        self._backbone = backbone
+
+    @classmethod
+    def load(cls, model_dir: str | os.PathLike | None = None, **options) -> "Generator":
+        """A Generator over the model folder `model_dir` (default: the bundled demo model)."""
+        return cls(load_demo_model() if model_dir is None else load_model(model_dir), **options)
+
+    @property
+    def backbone(self):
+        if self._backbone is None:
+            self._backbone = _text_backbone(self.model.text_backbone)
+        return self._backbone
+
+    def frames(self, prompts: Sequence[Prompt]) -> list[int]:
+        """The length policy: each prompt's length rounded to the nearest multiple of l (halves up);
+        T2LMError for empty text, non-integer lengths or lengths outside the model's trained range
+        [min_frames, max_frames]."""
+        if not prompts:
+            raise T2LMError("no sentences given")
+        model = self.model
+        step = model.frames_per_code
+        out = []
+        for index, prompt in enumerate(prompts):
+            where = f"sentence {index + 1}"
+            if not isinstance(prompt.text, str) or not prompt.text.strip():
+                raise T2LMError(f"{where}: empty text")
+            if isinstance(prompt.frames, bool) or not isinstance(prompt.frames, (int, np.integer)):
+                raise T2LMError(f"{where} ({prompt.text!r}): length must be an integer number of frames, "
+                                f"got {prompt.frames!r}")
+            frames = int(prompt.frames + step // 2) // step * step
+            if not model.min_frames <= frames <= model.max_frames:
+                raise T2LMError(f"{where} ({prompt.text!r}): length {prompt.frames} frames is outside the "
+                                f"trained range {model.min_frames}..{model.max_frames} frames (20 fps)")
+            out.append(frames)
+        return out
+
+    def sentence_codes(self, prompts: Sequence[Prompt], rng: jax.Array,
+                       batch_size: int | None = None) -> list[np.ndarray]:
+        """Codes [frames_i / l, K] per sentence, each sampled independently of the others.
+
+        batch_size None: one batch of all sentences with the key `rng` and the sampler's step bucket;
+        otherwise batches of exactly batch_size rows (the last one padded by repeating its last row) over
+        max_code_len steps, batch b drawing with fold_in(rng, b): one compilation for any sentence count.
+        """
+        frames = self.frames(prompts)
+        sampler = self.model.sampler
+        steps = np.array([f // self.model.frames_per_code for f in frames], np.int32)
+        text = text_features(self.backbone, [prompt.text.strip() for prompt in prompts], sampler.config.text_tokens)
+        if batch_size is None:
+            codes = np.asarray(sampler.sample(text, steps, rng, self.sampling))
+            return [codes[i, :steps[i]] for i in range(len(prompts))]
+        batch_size = int(batch_size)
+        out = []
+        for batch, start in enumerate(range(0, len(prompts), batch_size)):
+            part = slice(start, start + batch_size)
+            rows = len(steps[part])
+            padded_text = pad_rows(select_rows(text, np.arange(len(prompts))[part]), batch_size)
+            padded_steps = np.concatenate([steps[part], np.repeat(steps[part][-1:], batch_size - rows)])
+            codes = np.asarray(sampler.sample(padded_text, padded_steps, jax.random.fold_in(rng, batch),
+                                              self.sampling, num_steps=sampler.config.max_code_len))
+            out.extend(codes[i, :steps[part][i]] for i in range(rows))
+        return out
+
+    def decode(self, code_segments: Sequence[np.ndarray], method: str | None = None) -> tuple[np.ndarray, list]:
+        """(raw features [T, D], per-segment (start, end)) of per-sentence codes decoded by `method` (default:
+        this generator's): `MotionDecoder.decode`."""
+        return self.model.decoder.decode(code_segments, method or self.method, self.blend_frames)
+
+    def generate(self, prompts: Sequence[Prompt], seed: int = 0) -> GeneratedMotion:
+        """One continuous motion for a stream of prompts (see the module docstring). Deterministic for a seed
+        (the sampler's key is PRNGKey(seed))."""
+        check_seed(seed)
+        frames = self.frames(prompts)
+        code_segments = self.sentence_codes(prompts, jax.random.PRNGKey(seed))
+        features, spans = self.decode(code_segments)
+        spans = _sentence_spans(len(features), spans, self.method)
+        joints = np.asarray(features_to_joints(features, joints_num=self.model.joints_num), np.float32)
+        segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n))
+                    for prompt, (start, end), n in zip(prompts, spans, frames)]
+        return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling)
+
+    def sentence_features(self, prompts: Sequence[Prompt], rng: jax.Array, batch_size: int = 64) -> list[np.ndarray]:
+        """Raw features [frames_i, D] of each sentence generated on its own (codes by `sentence_codes` in
+        batches, each sequence decoded alone): what the single-action protocol scores."""
+        return [self.decode([codes], "concat")[0] for codes in self.sentence_codes(prompts, rng, batch_size)]
 
 
 def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False, gif: bool = True,

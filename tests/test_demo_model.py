@@ -31,7 +31,7 @@ def test_the_demo_model_is_small_and_complete():
     assert sum(files.values()) < 40 * 2**20, files
     model = load_demo_model()
     assert model.text_backbone == "minilm" and model.frames_per_code == 4
-    assert model.vqvae.model.input_dim == 263 and model.min_frames >= 4 and model.max_frames <= 196
+    assert model.decoder.config.input_dim == 263 and model.min_frames >= 4 and model.max_frames <= 196
     description = json.loads((DEMO_MODEL_DIR / "model.json").read_text())
     assert description["info"]["t2m_step"] > 0 and description["info"]["vqvae_step"] > 0
 
@@ -114,15 +114,15 @@ def test_readme_main_command_passes_the_family_detectors(tmp_path, capsys):
     """Every sentence of the README's main command, on seeds 0 and 1, is judged by the text-following detectors
     (t2lm_jax.eval.families) to do what it says, with its stated attributes."""
     from t2lm_jax.eval.families import judge, judged_span
-    from t2lm_jax.generate import Prompt, generate
+    from t2lm_jax.generate import Generator, Prompt
 
     argv = readme_main_command()
     texts = [arg.split("=", 1)[1] for arg in argv if arg.startswith("--text=")]
     lengths = [int(arg.split("=", 1)[1]) for arg in argv if arg.startswith("--length=")]
     assert set(texts) == set(README_EXPECTATIONS), "README_EXPECTATIONS must follow the README's sentences"
-    model = load_demo_model()
+    generator = Generator(load_demo_model())
     for seed in (0, 1):
-        motion = generate(model, [Prompt(t, n) for t, n in zip(texts, lengths)], seed=seed)
+        motion = generator.generate([Prompt(t, n) for t, n in zip(texts, lengths)], seed=seed)
         for segment in motion.segments:
             family, expected = README_EXPECTATIONS[segment.text]
             start, end = judged_span(segment.start, segment.end, motion.num_frames)

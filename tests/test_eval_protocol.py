@@ -2,6 +2,7 @@
 text backbone and a linear stand-in evaluator: result structure, determinism, the ground-truth row against a
 model that knows nothing, the long-term windows and the report files."""
 
+import dataclasses
 import hashlib
 import json
 
@@ -13,13 +14,15 @@ from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.data.starter_corpus import build_starter_corpus
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval import metrics as m
-from t2lm_jax.eval.protocol import BatchGenerator, long_term_protocol, markdown_report, single_action_protocol, \
-    write_report
+from t2lm_jax.eval.protocol import long_term_protocol, markdown_report, protocol_key, protocol_prompts, \
+    single_action_protocol, write_report
+from t2lm_jax.generate import Generator, Prompt
 from t2lm_jax.models.bundle import T2LMModel
 from t2lm_jax.models.quantizer import QuantizerConfig
-from t2lm_jax.models.text2code import init_text2code, tiny_text2code_config
-from t2lm_jax.models.transformer import tiny_transformer_config
-from t2lm_jax.models.vqvae import VQVAE, tiny_config
+from t2lm_jax.configs import t2m as t2m_configs
+from t2lm_jax.configs import vqvae as vqvae_configs
+from t2lm_jax.models.text2code import init_text2code, text2code_config
+from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
 
 
 class HashingBackbone:
@@ -66,31 +69,38 @@ def setup(tmp_path_factory):
     build_starter_corpus(root, seed=9, size=48, transitions=0, deepmimic=False, progress=False)
     dataset = HumanML3DDataset(root, split="train", normalize=False)
     raw = HumanML3DDataset(root, split="train", normalize=True)
-    vqvae = VQVAE(tiny_config(width=32, code_dim=32), QuantizerConfig(num_books=2, codebook_size=16, code_dim=32))
+    section = {**vqvae_configs.get_config("tiny").model, "width": 32, "code_dim": 32}
+    vqvae = VQVAE(VQVAEConfig.from_mapping(section), QuantizerConfig(num_books=2, codebook_size=16, code_dim=32))
     params, extra = vqvae.init(jax.random.PRNGKey(0))
-    cfg = tiny_text2code_config(max_code_len=49, h1=tiny_transformer_config(causal=False, max_len=51),
-                                h2=tiny_transformer_config(causal=True, max_len=49))
+    cfg = text2code_config(t2m_configs.get_config("tiny").model, text_dim=24, num_books=2, codebook_size=16,
+                           max_code_len=49)
     t2c = init_text2code(cfg, jax.random.PRNGKey(1))["params"]
-    model = T2LMModel(vqvae, params, extra, cfg, t2c, raw.mean, raw.std, "hashing", 40, 196)
-    return {"dataset": dataset, "generator": BatchGenerator(model, backbone=HashingBackbone(), batch_size=16),
+    model = T2LMModel.of(vqvae, params, extra, raw.mean, raw.std, cfg, t2c, "hashing", 40, 196)
+    return {"dataset": dataset, "generator": Generator(model, backbone=HashingBackbone()), "batch_size": 16,
             "evaluator": LinearEvaluator()}
 
 
-def test_generator_clamps_lengths_and_is_deterministic(setup):
+def test_protocol_prompts_clip_lengths_and_sampling_is_deterministic(setup):
     generator = setup["generator"]
-    np.testing.assert_array_equal(generator.clamp_frames([10, 41, 100, 300]), [40, 40, 100, 196])
-    first = generator.codes(["a person walks", "a person waves"], [48, 60], seed=[0, 1])
-    again = generator.codes(["a person walks", "a person waves"], [48, 60], seed=[0, 1])
-    other = generator.codes(["a person walks", "a person waves"], [48, 60], seed=[0, 2])
+    records = [setup["dataset"].get(0, np.random.default_rng(0))] * 4
+    records = [dataclasses.replace(r, length=n) for r, n in zip(records, [10, 40, 100, 300])]
+    assert [p.frames for p in protocol_prompts(generator, records)] == [40, 40, 100, 196]
+    prompts = [Prompt("a person walks", 48), Prompt("a person waves", 60)]
+    first = generator.sentence_codes(prompts, protocol_key([0, 1]), batch_size=16)
+    again = generator.sentence_codes(prompts, protocol_key([0, 1]), batch_size=16)
+    other = generator.sentence_codes(prompts, protocol_key([0, 2]), batch_size=16)
     assert [c.shape for c in first] == [(12, 2), (15, 2)]
     assert all(np.array_equal(a, b) for a, b in zip(first, again))
     assert not all(np.array_equal(a, b) for a, b in zip(first, other))
-    assert generator.decode(first[0]).shape == (48, 263)
+    assert generator.decode([first[0]])[0].shape == (48, 263)
+    # Batches of 16 rows are independent of what else is in the batch (padding repeats the last row).
+    alone = generator.sentence_codes(prompts[:1], protocol_key([0, 1]), batch_size=16)
+    np.testing.assert_array_equal(alone[0], first[0])
 
 
 def test_single_action_protocol(setup):
     results = single_action_protocol(setup["generator"], setup["evaluator"], setup["dataset"], replications=2,
-                                     seed=0, mm_texts=2, progress=False)
+                                     seed=0, mm_texts=2, batch_size=setup["batch_size"], progress=False)
     assert results["replications"] == 2 and results["items"] % 32 == 0 and results["items"] >= 32
     gt, model = results["ground_truth"], results["model"]
     assert set(gt) == {"R@1", "R@2", "R@3", "FID", "MM-dist", "Diversity"}
@@ -101,7 +111,7 @@ def test_single_action_protocol(setup):
     # Ground-truth windows match the reference statistics far better than an untrained model's motions.
     assert gt["FID"][0] < 0.1 * model["FID"][0], (gt["FID"], model["FID"])
     again = single_action_protocol(setup["generator"], setup["evaluator"], setup["dataset"], replications=2,
-                                   seed=0, mm_texts=2, progress=False)
+                                   seed=0, mm_texts=2, batch_size=setup["batch_size"], progress=False)
     assert again == results
     text = markdown_report({"single": results})
     assert "| ground truth |" in text and "R@3 generated / ground truth" in text
@@ -111,7 +121,7 @@ def test_single_action_row_matches_the_metric_functions(setup):
     """One replication recomputed by hand from the same draws."""
     dataset, evaluator = setup["dataset"], setup["evaluator"]
     results = single_action_protocol(setup["generator"], evaluator, dataset, replications=1, seed=5,
-                                     progress=False)
+                                     batch_size=setup["batch_size"], progress=False)
     rng = np.random.default_rng([5, 0])
     order = rng.permutation(len(dataset))
     records = [dataset.get(int(i), rng) for i in order][:len(dataset) // 32 * 32]
@@ -124,7 +134,7 @@ def test_single_action_row_matches_the_metric_functions(setup):
 
 def test_long_term_protocol_and_report(setup, tmp_path):
     results = long_term_protocol(setup["generator"], setup["evaluator"], setup["dataset"], num_streams=6, seed=0,
-                                 progress=False)
+                                 batch_size=setup["batch_size"], progress=False)
     assert set(results) == {"concat", "independent", "blend", "ground_truth", "streams"}
     for method in ("concat", "independent", "blend"):
         row = results[method]

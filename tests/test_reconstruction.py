@@ -36,24 +36,18 @@ def test_joint_errors_against_loops():
 
 
 @dataclasses.dataclass(frozen=True)
-class _Model:
-    frames_per_code: int = 4
-
-
-@dataclasses.dataclass(frozen=True)
 class _StandIn:
     """An 'auto-encoder' on normalised features: identity, plus `shift` (normalised units) added to the left
-    wrist's root-relative x channel."""
+    wrist's root-relative x channel; normalisation mean 0, std 0.5."""
 
     shift: float = 0.0
-    model: _Model = _Model()
+    frames_per_code: int = 4
+    mean: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(263, np.float32))
+    std: np.ndarray = dataclasses.field(default_factory=lambda: np.full(263, 0.5, np.float32))
 
-    def encode(self, params, extra, features):
-        return features
-
-    def decode(self, params, extra, codes):
+    def reconstruct(self, normalized):
         channel = FeatureLayout(22).ric.start + 3 * 19  # ric holds joints 1..21: the left wrist (20) is row 19
-        return codes.at[..., channel].add(self.shift)
+        return normalized.at[..., channel].add(self.shift)
 
 
 @pytest.fixture(scope="module")
@@ -74,12 +68,11 @@ def folder(tmp_path_factory):
 
 def test_identity_has_no_error_and_a_shifted_wrist_has_exactly_its_shift(folder):
     root, ids, families = folder
-    mean, std = np.zeros(263, np.float32), np.full(263, 0.5, np.float32)
-    rows = family_reconstruction(_StandIn(), None, None, mean, std, root, "val")
+    rows = family_reconstruction(_StandIn(), root, "val")
     assert set(rows) == set(families) | {"all"} and rows["all"]["motions"] == 3
     for row in rows.values():
         assert all(row[key] < 1e-3 for key in FAMILY_ERROR_KEYS)
-    shifted = family_reconstruction(_StandIn(shift=0.2), None, None, mean, std, root, "val")  # 0.1 m in x
+    shifted = family_reconstruction(_StandIn(shift=0.2), root, "val")  # 0.1 m in x
     for family in families:
         row = shifted[family]
         assert row["worst_wrist_mm"] == pytest.approx(100.0, abs=0.05)
@@ -93,23 +86,22 @@ def test_identity_has_no_error_and_a_shifted_wrist_has_exactly_its_shift(folder)
 def test_missing_split_and_motion_files_are_named(folder, tmp_path):
     root, ids, _ = folder
     with pytest.raises(T2LMError, match="test.txt"):
-        family_reconstruction(_StandIn(), None, None, np.zeros(263), np.ones(263), root, "test")
+        family_reconstruction(_StandIn(), root, "test")
     (tmp_path / "val.txt").write_text("nope\n")
     with pytest.raises(T2LMError, match="nope.npy"):
-        family_reconstruction(_StandIn(), None, None, np.zeros(263), np.ones(263), tmp_path, "val")
+        family_reconstruction(_StandIn(), tmp_path, "val")
 
 
 def test_the_detectors_judge_reconstructions_against_the_true_params(folder):
     root, ids, families = folder
-    mean, std = np.zeros(263, np.float32), np.ones(263, np.float32)
-    rows = family_reconstruction(_StandIn(), None, None, mean, std, root, "val", judge=True)
+    rows = family_reconstruction(_StandIn(std=np.ones(263, np.float32)), root, "val", judge=True)
     assert rows["failures"] == [] and rows["all"]["detected"] == 1.0  # an exact reconstruction passes
 
     class Frozen(_StandIn):
-        def decode(self, params, extra, codes):  # every frame the first one: nothing happens
-            return codes[:, :1].repeat(codes.shape[1], axis=1)
+        def reconstruct(self, normalized):  # every frame the first one: nothing happens
+            return normalized[:, :1].repeat(normalized.shape[1], axis=1)
 
-    frozen = family_reconstruction(Frozen(), None, None, mean, std, root, "val", judge=True)
+    frozen = family_reconstruction(Frozen(std=np.ones(263, np.float32)), root, "val", judge=True)
     assert frozen["all"]["detected"] == 0.0 and len(frozen["failures"]) == 3
     table = reconstruction_markdown(frozen)
     assert "detectors pass" in table and "Reconstructions the detectors fail" in table

@@ -1,23 +1,20 @@
-"""Tests of the code sampler (`t2lm_jax.sampling.sample_codes`): cached scan vs full recomputation, greedy vs
-a reference loop, determinism, top-k / top-p filters vs numpy, padding and batch independence."""
+"""Tests of the code sampler (`t2lm_jax.sampler.CodeSampler`): cached scan vs full recomputation, greedy vs
+a reference loop, determinism, top-k / top-p filters vs numpy, padding and batch independence, one
+compilation per step bucket."""
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from t2lm_jax.models.text2code import Text2Code, init_text2code, step_mask, tiny_text2code_config
-from t2lm_jax.sampling import (
-    SamplingConfig,
-    _scan_logits,
-    code_bucket,
-    sample_codes,
-    sampler_trace_count,
-    top_k_filter,
-    top_p_filter,
-)
+from t2lm_jax.configs import t2m as t2m_configs
+from t2lm_jax.models.text2code import Text2Code, init_text2code, step_mask, text2code_config
+from t2lm_jax import sampler as sampler_module
+from t2lm_jax.sampler import CodeSampler, SamplingConfig, code_bucket, top_k_filter, top_p_filter
 
-CFG = tiny_text2code_config()
+CFG = text2code_config(t2m_configs.get_config("tiny").model, text_dim=24, num_books=2, codebook_size=16,
+                       max_code_len=12)
 GREEDY = SamplingConfig(method="greedy")
 
 
@@ -55,7 +52,7 @@ def test_scan_logits_match_full_model(params):
     lengths = np.array([12, 5, 9], np.int32)
     codes = jax.random.randint(jax.random.PRNGKey(3), (3, 12, CFG.num_books), 0, CFG.codebook_size)
     mask = np.asarray(step_mask(jnp.asarray(lengths), 12))
-    scan = np.asarray(_scan_logits(CFG, params, _text(3), jnp.asarray(lengths), codes))
+    scan = np.asarray(CodeSampler(CFG, params).teacher_forced_logits(_text(3), lengths, codes))
     full = np.asarray(_full_logits(params, _text(3), jnp.asarray(lengths), codes))
     assert np.abs(full).max() > 1.0  # logits are not flat
     np.testing.assert_allclose(scan[mask], full[mask], atol=1e-5, rtol=1e-5)
@@ -64,7 +61,7 @@ def test_scan_logits_match_full_model(params):
 def test_greedy_matches_reference_loop(params):
     lengths = np.array([7, 3, 8, 1], np.int32)
     text_emb = _text(4)
-    codes = np.asarray(sample_codes(CFG, params, text_emb, lengths, jax.random.PRNGKey(0), GREEDY))
+    codes = np.asarray(CodeSampler(CFG, params).sample(text_emb, lengths, jax.random.PRNGKey(0), GREEDY))
     assert codes.shape == (4, code_bucket(CFG, 8), CFG.num_books) and codes.dtype == np.int32
     np.testing.assert_array_equal(codes, _reference_greedy(params, text_emb, lengths, codes.shape[1]))
     assert len(np.unique(codes[0, :7])) > 1
@@ -73,17 +70,17 @@ def test_greedy_matches_reference_loop(params):
 def test_rng_determinism(params):
     sampling = SamplingConfig(method="sample", temperature=1.0)
     lengths = np.array([12, 10], np.int32)
-    a = sample_codes(CFG, params, _text(2), lengths, jax.random.PRNGKey(5), sampling)
-    b = sample_codes(CFG, params, _text(2), lengths, jax.random.PRNGKey(5), sampling)
-    c = sample_codes(CFG, params, _text(2), lengths, jax.random.PRNGKey(6), sampling)
+    a = CodeSampler(CFG, params).sample(_text(2), lengths, jax.random.PRNGKey(5), sampling)
+    b = CodeSampler(CFG, params).sample(_text(2), lengths, jax.random.PRNGKey(5), sampling)
+    c = CodeSampler(CFG, params).sample(_text(2), lengths, jax.random.PRNGKey(6), sampling)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(np.asarray(a), np.asarray(c))
 
 
 def test_top_k_one_is_greedy(params):
     lengths = np.array([6, 8, 2], np.int32)
-    greedy = sample_codes(CFG, params, _text(3), lengths, jax.random.PRNGKey(0), GREEDY)
-    top1 = sample_codes(CFG, params, _text(3), lengths, jax.random.PRNGKey(9),
+    greedy = CodeSampler(CFG, params).sample(_text(3), lengths, jax.random.PRNGKey(0), GREEDY)
+    top1 = CodeSampler(CFG, params).sample(_text(3), lengths, jax.random.PRNGKey(9),
                         SamplingConfig(method="sample", temperature=2.0, top_k=1))
     np.testing.assert_array_equal(greedy, top1)
 
@@ -130,21 +127,28 @@ def test_top_p_filter_vs_numpy(p):
 def test_padding_zero_and_batch_independence(params):
     text_emb = _text(3)
     lengths = np.array([4, 11, 2], np.int32)
-    codes = np.asarray(sample_codes(CFG, params, text_emb, lengths, jax.random.PRNGKey(0), GREEDY))
+    codes = np.asarray(CodeSampler(CFG, params).sample(text_emb, lengths, jax.random.PRNGKey(0), GREEDY))
     mask = np.asarray(step_mask(jnp.asarray(lengths), codes.shape[1]))
     assert np.all(codes[~mask] == 0)
-    alone = np.asarray(sample_codes(CFG, params, text_emb[:1], lengths[:1], jax.random.PRNGKey(0), GREEDY))
+    alone = np.asarray(CodeSampler(CFG, params).sample(text_emb[:1], lengths[:1], jax.random.PRNGKey(0), GREEDY))
     np.testing.assert_array_equal(codes[0, :4], alone[0, :4])
     other = np.array([4, 3, 5], np.int32)  # other samples' lengths change (and the bucket: 12 → 8)
-    codes2 = np.asarray(sample_codes(CFG, params, text_emb, other, jax.random.PRNGKey(0), GREEDY))
+    codes2 = np.asarray(CodeSampler(CFG, params).sample(text_emb, other, jax.random.PRNGKey(0), GREEDY))
     np.testing.assert_array_equal(codes[0, :4], codes2[0, :4])
 
 
-def test_one_compilation_per_bucket(params):
+def test_one_compilation_per_bucket(params, monkeypatch):
+    """Batches of new lengths in one bucket of 8 steps reuse one compilation: the jitted sampler, re-jitted the
+    way the module jits it around `chex.assert_max_traces(n=1)`, would raise on a second trace; a new bucket
+    (12 steps) is a new trace (the negative control)."""
+    monkeypatch.setattr(sampler_module, "_sample",
+                        jax.jit(chex.assert_max_traces(sampler_module._sample_impl, n=1), static_argnums=(0, 5, 6)))
     sampling = SamplingConfig(method="sample", top_k=5, top_p=0.9)
     assert code_bucket(CFG, 3) == code_bucket(CFG, 7) == 8
     assert code_bucket(CFG, 9) == 12
+    sampler = CodeSampler(CFG, params)
     for lengths in ([3, 5], [7, 2], [8, 8], [1, 6]):
-        codes = sample_codes(CFG, params, _text(2), np.array(lengths, np.int32), jax.random.PRNGKey(1), sampling)
+        codes = sampler.sample(_text(2), np.array(lengths, np.int32), jax.random.PRNGKey(1), sampling)
         assert codes.shape == (2, 8, CFG.num_books)
-    assert sampler_trace_count(CFG, sampling, 8) == 1
+    with pytest.raises(AssertionError):
+        sampler.sample(_text(2), np.array([9, 2], np.int32), jax.random.PRNGKey(1), sampling)

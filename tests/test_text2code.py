@@ -12,6 +12,7 @@ import optax
 import pytest
 
 from t2lm_jax import T2LMError
+from t2lm_jax.configs import t2m as t2m_configs
 from t2lm_jax.models.text2code import (
     Text2Code,
     Text2CodeConfig,
@@ -21,19 +22,31 @@ from t2lm_jax.models.text2code import (
     h2_step,
     init_h2_cache,
     init_text2code,
-    paper_text2code_config,
     shift_codes,
     step_mask,
+    text2code_config,
     text2code_loss,
-    tiny_text2code_config,
 )
-from t2lm_jax.models.transformer import Transformer, count_params, tiny_transformer_config
-from t2lm_jax.sampling import SamplingConfig, _scan_logits, code_bucket, sample_codes
+from t2lm_jax.models.transformer import Transformer, count_params
+from t2lm_jax.sampler import CodeSampler, SamplingConfig, code_bucket
 from t2lm_jax.text.features import TextFeatures, fixed_length_tokens, pad_rows, select_rows
 
 TOL = 1e-5
-CFG = tiny_text2code_config(dropout=0.0, h1=tiny_transformer_config(causal=False, dropout=0.0, max_len=14),
-                            h2=tiny_transformer_config(causal=True, dropout=0.0, max_len=12))
+
+
+def tiny_config(text_tokens: int = 0, token_dim: int = 0, **fields) -> Text2CodeConfig:
+    """The Text2CodeConfig of the tiny text-to-code config (`t2m_configs.get_config("tiny").model`: width 32, one
+    4-head layer of inner 64 per stack, dropout 0.1), the section's `fields` overridden, for 24-d text, K=2 books
+    of C=16 entries and 12 code steps."""
+    section = t2m_configs.get_config("tiny").model
+    section.update(fields)
+    return text2code_config(section, text_dim=24, num_books=2, codebook_size=16, max_code_len=12,
+                            text_tokens=text_tokens, token_dim=token_dim)
+
+
+TINY = tiny_config()
+# No dropout; two layers per stack, so that the cached decoding is compared across layers.
+CFG = tiny_config(dropout=0.0, input_dropout=0.0, h1_layers=2, h2_layers=2)
 MODEL = Text2Code(CFG)
 T_MAX = CFG.max_code_len
 
@@ -253,7 +266,8 @@ def test_loss_matches_numpy():
 # ----------------------------------------------------------------------------- sizes, config, training
 
 def test_paper_config_parameter_count():
-    cfg = paper_text2code_config()
+    cfg = text2code_config(t2m_configs.get_config("paper").model, text_dim=384, num_books=2, codebook_size=256,
+                           max_code_len=49)
     shapes = jax.eval_shape(lambda rng: init_text2code(cfg, rng), jax.random.PRNGKey(0))["params"]
     w, k, c, t, d = 512, 2, 256, 49, 384
     stack = 9_458_176  # a paper Transformer stack (tests/test_transformer.py)
@@ -263,15 +277,16 @@ def test_paper_config_parameter_count():
 
 
 def test_config_errors():
-    with pytest.raises(T2LMError, match="h1 must be bidirectional"):
-        tiny_text2code_config(h1=tiny_transformer_config(causal=True))
-    with pytest.raises(T2LMError, match="h2 must be causal"):
-        tiny_text2code_config(h2=tiny_transformer_config(causal=False))
-    with pytest.raises(T2LMError, match="h1.width"):
-        tiny_text2code_config(width=64)
-    with pytest.raises(T2LMError, match="h2.max_len"):
-        tiny_text2code_config(max_code_len=40)
-    with pytest.raises(T2LMError, match="max_code_len"):
+    # built in code, a config that breaks its rules is a programmer error (read from a user: below, T2LMError)
+    with pytest.raises(AssertionError, match="h1 must be bidirectional"):
+        dataclasses.replace(TINY, h1=dataclasses.replace(TINY.h1, causal=True))
+    with pytest.raises(AssertionError, match="h2 must be causal"):
+        dataclasses.replace(TINY, h2=dataclasses.replace(TINY.h2, causal=False))
+    with pytest.raises(AssertionError, match="h1.width"):
+        dataclasses.replace(TINY, width=64)
+    with pytest.raises(AssertionError, match="h2.max_len"):
+        dataclasses.replace(TINY, max_code_len=40)
+    with pytest.raises(AssertionError, match="max_code_len"):
         _batch_codes = jnp.zeros((1, T_MAX + 1, 2), jnp.int32)
         MODEL.apply({"params": _params()}, jnp.zeros((1, CFG.text_dim)), jnp.ones((1,), jnp.int32), _batch_codes)
     cfg = Text2CodeConfig.from_mapping({"width": 32, "text_dim": 8, "max_code_len": 12,
@@ -280,10 +295,22 @@ def test_config_errors():
     assert cfg.h1.width == 32 and cfg.h2.causal
     with pytest.raises(T2LMError, match="unknown"):
         Text2CodeConfig.from_mapping({"widht": 3})
+    stack = {"width": 32, "num_heads": 4, "max_len": 14}
+    for bad, message in [({"h1": {**stack, "causal": True}}, "h1 must be bidirectional"),
+                         ({"h2": {**stack, "causal": False}}, "h2 must be causal"),
+                         ({"width": 64}, "h1.width=32 differs from width=64"),
+                         ({"max_code_len": 40}, "h2.max_len=14 is shorter than max_code_len=40"),
+                         ({"text_tokens": 8}, "h1.max_len=14 cannot hold 8 text tokens"),
+                         ({"dropout": 1.0}, r"dropout must be in \[0, 1\), got 1.0"),
+                         ({"h1": [3]}, "h1 must be a TransformerConfig, got list"),
+                         ({"h2": {**stack, "width": 30}}, "text2code h2 config: width 30 is not divisible")]:
+        values = {"width": 32, "text_dim": 8, "max_code_len": 12, "h1": {**stack, "causal": False}, "h2": stack}
+        with pytest.raises(T2LMError, match=message):
+            Text2CodeConfig.from_mapping({**values, **bad})
 
 
 def test_dropout_only_when_not_deterministic():
-    cfg = tiny_text2code_config()  # dropout 0.1 everywhere
+    cfg = TINY  # dropout 0.1 everywhere
     model = Text2Code(cfg)
     params = _scramble(jax.eval_shape(lambda rng: init_text2code(cfg, rng), jax.random.PRNGKey(0))["params"], 9)
     text, lengths, codes = _batch(9, [5, 12])
@@ -295,7 +322,7 @@ def test_dropout_only_when_not_deterministic():
 
 def test_few_optax_steps_lower_the_loss():
     """Synthetic task: 4 text classes; each class has a fixed code sequence; lengths vary per sample."""
-    cfg = tiny_text2code_config(dropout=0.0)
+    cfg = tiny_config(input_dropout=0.0)
     model = Text2Code(cfg)
     rng = np.random.default_rng(10)
     class_text = rng.standard_normal((4, cfg.text_dim)).astype(np.float32)
@@ -333,10 +360,7 @@ def test_few_optax_steps_lower_the_loss():
 # ----------------------------------------------------------------------------- token states attended by H1
 
 TOKENS = 5
-TOKEN_CFG = tiny_text2code_config(
-    dropout=0.0, text_tokens=TOKENS, token_dim=20,
-    h1=tiny_transformer_config(causal=False, dropout=0.0, max_len=TOKENS + 2 + 12),
-    h2=tiny_transformer_config(causal=True, dropout=0.0, max_len=12))
+TOKEN_CFG = tiny_config(TOKENS, 20, dropout=0.0, input_dropout=0.0, h1_layers=2, h2_layers=2)
 
 
 @functools.lru_cache(maxsize=None)
@@ -404,28 +428,28 @@ def test_sampler_scan_with_token_states_equals_teacher_forcing():
     lengths = jnp.asarray([12, 3, 8], jnp.int32)
     codes = jnp.asarray(rng.integers(0, TOKEN_CFG.codebook_size, (3, T_MAX, 2)), jnp.int32)
     forced = Text2Code(TOKEN_CFG).apply({"params": params}, text, lengths, codes)
-    stepped = _scan_logits(TOKEN_CFG, params, text, lengths, codes)
+    stepped = CodeSampler(TOKEN_CFG, params).teacher_forced_logits(text, lengths, codes)
     mask = np.asarray(step_mask(lengths, T_MAX))
     diff = _max_diff(np.asarray(stepped)[mask], np.asarray(forced)[mask])
     print(f"token model: scan + cache vs teacher forcing: max diff {diff:.2e}")
     assert diff < TOL
-    sampled = sample_codes(TOKEN_CFG, params, text, np.array([12, 3, 8]), jax.random.PRNGKey(0),
-                           SamplingConfig(method="greedy"))
+    sampled = CodeSampler(TOKEN_CFG, params).sample(text, np.array([12, 3, 8]), jax.random.PRNGKey(0),
+                                                    SamplingConfig(method="greedy"))
     assert sampled.shape == (3, code_bucket(TOKEN_CFG, 12), 2)
 
 
 def test_token_config_errors():
-    with pytest.raises(T2LMError, match="h1.max_len"):
-        tiny_text2code_config(text_tokens=8)  # 8 + 2 + 12 positions do not fit h1.max_len 14
-    with pytest.raises(T2LMError, match="text_tokens"):
-        tiny_text2code_config(text_tokens=-1)
+    with pytest.raises(AssertionError, match="h1.max_len"):
+        dataclasses.replace(TINY, text_tokens=8)  # 8 + 2 + 12 positions do not fit h1.max_len 14
+    with pytest.raises(AssertionError, match="text_tokens"):
+        dataclasses.replace(TINY, text_tokens=-1)
     params = _token_params()
-    with pytest.raises(T2LMError, match="token states"):
+    with pytest.raises(AssertionError, match="token states"):
         condition(TOKEN_CFG, params, jnp.zeros((1, TOKEN_CFG.text_dim)), jnp.ones((1,), jnp.int32))
-    with pytest.raises(T2LMError, match="token states"):
-        sample_codes(TOKEN_CFG, params, np.zeros((1, TOKEN_CFG.text_dim), np.float32), np.array([3]),
-                     jax.random.PRNGKey(0))
-    assert TOKEN_CFG.token_width == 20 and tiny_text2code_config().token_width == tiny_text2code_config().text_dim
+    with pytest.raises(AssertionError, match="token states"):
+        CodeSampler(TOKEN_CFG, params).sample(np.zeros((1, TOKEN_CFG.text_dim), np.float32), np.array([3]),
+                                              jax.random.PRNGKey(0))
+    assert TOKEN_CFG.token_width == 20 and TINY.token_width == TINY.text_dim
     round_trip = Text2CodeConfig.from_mapping(dataclasses.asdict(TOKEN_CFG))
     assert round_trip == TOKEN_CFG
 

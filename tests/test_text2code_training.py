@@ -15,10 +15,10 @@ from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.data.starter_corpus import build_starter_corpus
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import MANIFEST, staged_folder
-from t2lm_jax.generate import Prompt, generate, parse_prompts_file, rounded_frames, write_outputs
+from t2lm_jax.generate import Generator, Prompt, parse_prompts_file, write_outputs
 from t2lm_jax.models.bundle import load_model
 from t2lm_jax.motion.representation import mirror_features
-from t2lm_jax.sampling import SamplingConfig
+from t2lm_jax.sampler import SamplingConfig
 from t2lm_jax.text.select import load_text_backbone
 from t2lm_jax.train.checkpoint import read_checkpoint
 from t2lm_jax.train import text2code as stage
@@ -147,16 +147,19 @@ def test_export_round_trips_the_checkpoint_arrays(runs, model_dir):
     model = load_model(model_dir)
     _, tree = read_checkpoint(runs["t2m"])
     flat_saved = jax.tree_util.tree_leaves_with_path(tree["params"])
-    flat_loaded = dict(jax.tree_util.tree_leaves_with_path(model.text2code_params))
+    flat_loaded = dict(jax.tree_util.tree_leaves_with_path(model.sampler.params))
     assert len(flat_saved) == len(flat_loaded)
     for path, value in flat_saved:
         np.testing.assert_array_equal(np.asarray(flat_loaded[path]), np.asarray(value))
     run = stage.load_vqvae_run(runs["vqvae"])
-    np.testing.assert_array_equal(np.asarray(model.vqvae.codebooks(model.vqvae_params, model.vqvae_extra)),
+    np.testing.assert_array_equal(np.asarray(model.decoder.codebooks),
                                   np.asarray(run.vqvae.codebooks(run.params, run.extra)))
+    loaded_decoder = dict(jax.tree_util.tree_leaves_with_path(model.decoder.params))
+    for name, run_leaf in jax.tree_util.tree_leaves_with_path(run.params["decoder"]):
+        np.testing.assert_array_equal(np.asarray(loaded_decoder[name]), np.asarray(run_leaf))
     np.testing.assert_array_equal(model.mean, run.mean)
-    assert model.text2code.max_code_len == MAX_FRAMES // 4
-    assert model.text2code.text_tokens == TEXT_TOKENS and model.text2code.token_width == 384
+    assert model.sampler.config.max_code_len == MAX_FRAMES // 4
+    assert model.sampler.config.text_tokens == TEXT_TOKENS and model.sampler.config.token_width == 384
     assert model.min_frames == 40 and model.max_frames == MAX_FRAMES
     with pytest.raises(T2LMError, match="exists and is not empty"):
         stage.export_model(runs["t2m"], model_dir)
@@ -166,18 +169,19 @@ def test_generate_is_deterministic_and_lays_out_the_segments(runs, model_dir, tm
     monkeypatch.setenv("T2LM_TEXT_CACHE", str(runs["base"] / "text_cache"))
     model = load_model(model_dir)
     prompts = [Prompt("a person waves with the left hand", 41), Prompt("a person jumps forward", 62)]
-    motion = generate(model, prompts, seed=3)
-    again = generate(model, prompts, seed=3)
-    other = generate(model, prompts, seed=4)
+    generator = Generator(model)
+    motion = generator.generate(prompts, seed=3)
+    again = generator.generate(prompts, seed=3)
+    other = generator.generate(prompts, seed=4)
     assert motion.features.shape == (40 + 64, 263) and motion.joints.shape == (104, 22, 3)
     assert motion.features.dtype == np.float32 and motion.joints.dtype == np.float32
     np.testing.assert_array_equal(motion.features, again.features)
     assert not all(np.array_equal(a, b) for a, b in zip(motion.codes, other.codes))
     assert [(s.start, s.end, s.requested_frames, s.frames) for s in motion.segments] == [(0, 40, 41, 40),
                                                                                          (40, 104, 62, 64)]
-    greedy = generate(model, prompts, sampling=SamplingConfig(method="greedy"), seed=0)
+    greedy = Generator(model, sampling=SamplingConfig(method="greedy")).generate(prompts, seed=0)
     for method in ("independent", "blend"):
-        result = generate(model, prompts, seed=3, method=method, blend_frames=8)
+        result = Generator(model, method=method, blend_frames=8).generate(prompts, seed=3)
         for a, b in zip(result.codes, motion.codes):
             np.testing.assert_array_equal(a, b)  # same codes, another decode
         expected = 104 if method == "independent" else 96
@@ -194,19 +198,19 @@ def test_generate_is_deterministic_and_lays_out_the_segments(runs, model_dir, tm
 
 
 def test_lengths_round_to_code_steps_and_bad_prompts_are_errors(model_dir):
-    model = load_model(model_dir)
-    assert rounded_frames(model, [Prompt("a", 41), Prompt("b", 42), Prompt("c", 43), Prompt("d", 64)]) == [
+    frames = Generator(load_model(model_dir)).frames
+    assert frames([Prompt("a", 41), Prompt("b", 42), Prompt("c", 43), Prompt("d", 64)]) == [
         40, 44, 44, 64]
     with pytest.raises(T2LMError, match="sentence 2: empty text"):
-        rounded_frames(model, [Prompt("a", 48), Prompt("  ", 48)])
+        frames([Prompt("a", 48), Prompt("  ", 48)])
     with pytest.raises(T2LMError, match=r"length 20 frames is outside the trained range 40\.\.64"):
-        rounded_frames(model, [Prompt("a", 20)])
+        frames([Prompt("a", 20)])
     with pytest.raises(T2LMError, match="outside the trained range"):
-        rounded_frames(model, [Prompt("a", 67)])
+        frames([Prompt("a", 67)])
     with pytest.raises(T2LMError, match="no sentences"):
-        rounded_frames(model, [])
+        frames([])
     with pytest.raises(T2LMError, match="must be an integer"):
-        rounded_frames(model, [Prompt("a", 48.0)])
+        frames([Prompt("a", 48.0)])
 
 
 def test_prompts_files(tmp_path):

@@ -9,9 +9,12 @@ import ml_collections
 import numpy as np
 import pytest
 
-from t2lm_jax import T2LMError, sampling
+from t2lm_jax import T2LMError
+from t2lm_jax.decode import MotionDecoder
+from t2lm_jax.configs import vqvae as vqvae_configs
 from t2lm_jax.data.starter_corpus import build_starter_corpus
-from t2lm_jax.models import VQVAE, QuantizerConfig, tiny_config
+from t2lm_jax.models import VQVAE, QuantizerConfig, VQVAEConfig
+from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models.transition import (
     TRANSITION_INIT_STD,
     insert_transitions,
@@ -24,7 +27,7 @@ from test_vqvae_training import tiny_config as tiny_training_config
 
 FRAMES = 4  # frames per code step of the tiny configs
 WIDTH = 16  # one small shape for every model here, so eagerly compiled ops are shared between the tests
-MODEL = tiny_config(width=WIDTH, code_dim=WIDTH)
+MODEL = VQVAEConfig.from_mapping({**vqvae_configs.get_config("tiny").model, "width": WIDTH, "code_dim": WIDTH})
 QUANTIZER = QuantizerConfig(num_books=2, codebook_size=16, code_dim=WIDTH)
 
 
@@ -134,11 +137,14 @@ def test_init_adds_only_the_transition_vectors():
     same = jax.tree_util.tree_map(np.array_equal, (params0, extra0),
                                         ({k: params4[k] for k in params0}, extra4))
     assert all(jax.tree_util.tree_leaves(same))
-    with pytest.raises(T2LMError, match="no transition latents"):
+    with pytest.raises(AssertionError, match="no transition latents"):
         plain.transition(params0)
     for bad in (-1, 1.5, True):
-        with pytest.raises(T2LMError, match="transition_latents"):
+        with pytest.raises(AssertionError, match="transition_latents"):  # built in code: a programmer error
             VQVAE(MODEL, QUANTIZER, transition_latents=bad)
+        with pytest.raises(T2LMError, match=f"transition_latents must be a non-negative integer, got {bad!r}"):
+            fields_from_mapping(VQVAE, {"model": MODEL, "quantizer": QUANTIZER, "transition_latents": bad},
+                                "VQ-VAE bundle")  # read from a model folder's model.json
 
 
 # ----------------------------------------------------------------------------- the loss
@@ -271,10 +277,16 @@ def np_latents(codes, codebooks):
     return np.concatenate([codebooks[k][codes[:, k]] for k in range(codebooks.shape[0])], axis=-1)
 
 
+def decoder_of(vqvae, params, extra):
+    return MotionDecoder.of(vqvae, params, extra, np.zeros(263, np.float32), np.ones(263, np.float32))
+
+
 def test_transition_decode_equals_decoding_the_hand_built_sequence(model):
     vqvae, params, extra = model
     segments = [random_codes(n, seed) for seed, n in enumerate([5, 3, 7])]
-    features, bounds = sampling.transition_decode(vqvae, params, extra, segments)
+    decoder = decoder_of(vqvae, params, extra)
+    assert decoder.transition_latents == 2
+    features, bounds = decoder.decode(segments, "transition")
     codebooks, transition = np.asarray(params["codebooks"]), np.asarray(params["transition"])
     pieces = [np_latents(segments[0], codebooks), transition, np_latents(segments[1], codebooks), transition,
               np_latents(segments[2], codebooks)]
@@ -285,15 +297,15 @@ def test_transition_decode_equals_decoding_the_hand_built_sequence(model):
     np.testing.assert_allclose(features, expected, atol=1e-6, rtol=0)
     assert bounds == [(0, 20), (28, 40), (48, 76)]
     # The transition frames differ from a plain concatenation's junction (they decode other latents).
-    concat, _ = sampling.concat_decode(vqvae, params, extra, segments)
+    concat, _ = decoder.decode(segments, "concat")
     assert np.abs(features[:20] - concat[:20]).max() > 1e-3
 
 
 def test_transition_decode_single_segment_is_the_plain_decode(model):
-    vqvae, params, extra = model
+    decoder = decoder_of(*model)
     codes = random_codes(6, 11)
-    features, bounds = sampling.transition_decode(vqvae, params, extra, [codes])
-    concat, concat_bounds = sampling.concat_decode(vqvae, params, extra, [codes])
+    features, bounds = decoder.decode([codes], "transition")
+    concat, concat_bounds = decoder.decode([codes], "concat")
     np.testing.assert_allclose(features, concat, atol=1e-6, rtol=0)
     assert bounds == concat_bounds == [(0, 24)]
 
@@ -302,9 +314,9 @@ def test_transition_decode_needs_transition_latents(model):
     vqvae, params, extra = model
     plain = dataclasses.replace(vqvae, transition_latents=0)
     with pytest.raises(T2LMError, match="transition_latents=0"):
-        sampling.transition_decode(plain, params, extra, [random_codes(3, 0), random_codes(3, 1)])
+        decoder_of(plain, params, extra).decode([random_codes(3, 0), random_codes(3, 1)], "transition")
     without = {k: v for k, v in params.items() if k != "transition"}
-    with pytest.raises(T2LMError, match="'transition'"):
-        sampling.transition_decode(vqvae, without, extra, [random_codes(3, 0)])
+    with pytest.raises(AssertionError, match="'transition'"):  # a model folder's loader checks its tensors
+        decoder_of(vqvae, without, extra)
     with pytest.raises(T2LMError, match="segment 1"):
-        sampling.transition_decode(vqvae, params, extra, [random_codes(3, 0), np.zeros((2, 3), np.int32)])
+        decoder_of(vqvae, params, extra).decode([random_codes(3, 0), np.zeros((2, 3), np.int32)], "transition")

@@ -1,4 +1,4 @@
-"""Code-sampler throughput: scan + KV cache (`sample_codes`, greedy) vs full recomputation (a jitted loop that
+"""Code-sampler throughput: scan + KV cache (`CodeSampler.sample`, greedy) vs full recomputation (a jitted loop that
 re-runs the whole teacher-forced Text2Code model once per code step), PAPER config, random init, 49 code
 steps per sentence, batches of 1 and 32. Both timed after compilation, side by side in one run.
 
@@ -17,8 +17,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from t2lm_jax.models.text2code import Text2Code, init_text2code, paper_text2code_config, step_mask
-from t2lm_jax.sampling import SamplingConfig, sample_codes
+from t2lm_jax.configs import t2m as t2m_configs
+from t2lm_jax.models.text2code import Text2Code, init_text2code, step_mask, text2code_config
+from t2lm_jax.sampler import CodeSampler, SamplingConfig
 
 STEPS = 49
 RESULTS = pathlib.Path(__file__).resolve().parents[1] / "results" / "sampler_bench.md"
@@ -58,7 +59,8 @@ def main():
     parser.add_argument("--full-repeats-32", type=int, default=3,
                         help="repeats of the (slow) full recomputation at batch 32")
     args = parser.parse_args()
-    cfg = paper_text2code_config()
+    cfg = text2code_config(t2m_configs.get_config("paper").model, text_dim=384, num_books=2, codebook_size=256,
+                           max_code_len=49)  # MiniLM text, the paper VQ-VAE's K and C, 196 frames / 4
     params = init_text2code(cfg, jax.random.PRNGKey(0))
     greedy = SamplingConfig(method="greedy")
     rows = []
@@ -66,7 +68,7 @@ def main():
         text_emb = jax.random.normal(jax.random.PRNGKey(batch), (batch, cfg.text_dim))
         lengths = np.full((batch,), STEPS, np.int32)
         scan_first, scan_best, scan_codes = timed(
-            lambda: sample_codes(cfg, params, text_emb, lengths, jax.random.PRNGKey(0), greedy), args.repeats)
+            lambda: CodeSampler(cfg, params).sample(text_emb, lengths, jax.random.PRNGKey(0), greedy), args.repeats)
         full_repeats = args.full_repeats_32 if batch > 1 else args.repeats
         full_first, full_best, full_codes = timed(
             lambda: full_recompute_greedy(cfg, params, text_emb, jnp.asarray(lengths), STEPS), full_repeats)

@@ -3,7 +3,7 @@
     python3 experiments/bench/streaming_decode.py [--chunk 256] [--frames 10000 100000]
 
 Each stream length runs in its own subprocess, so peak RSS (resource.getrusage ru_maxrss) is per run. The
-worker consumes `t2lm_jax.sampling.streaming_decode` over random codes fed lazily in 64-code chunks and drops
+worker consumes `t2lm_jax.decode.MotionDecoder.stream` over random codes fed lazily in 64-code chunks and drops
 the output chunks (as a renderer/writer would); it records wall time (compilation included, and without it:
 the first window timed separately), peak RSS and the tracemalloc peak of host Python/numpy allocations. For the
 first (shortest) stream it also runs the one-shot `VQVAE.decode` AFTER the streaming measurement (RSS peak
@@ -30,13 +30,24 @@ def worker(frames: int, chunk: int, compare: bool) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from t2lm_jax import sampling as decoding
-    from t2lm_jax.models import VQVAE, QuantizerConfig, decoder_receptive_field, paper_config
+    from t2lm_jax import decode as decoding
+    from t2lm_jax.configs import vqvae as vqvae_configs
+    from t2lm_jax.models import VQVAE, QuantizerConfig, VQVAEConfig, decoder_receptive_field
 
-    vqvae = VQVAE(paper_config(), QuantizerConfig())
+    traces = []
+
+    def counted_window_decode(*args):  # the module's window decode, counting its traces
+        traces.append(1)
+        return decoding._decode_codes_impl(*args)
+
+    decoding._window_decode = jax.jit(counted_window_decode, static_argnums=0)
+
+    vqvae = VQVAE(VQVAEConfig.from_mapping(vqvae_configs.get_config("paper").model), QuantizerConfig())
     params, extra = vqvae.init(jax.random.PRNGKey(0))
     # N(0, 1) codebook entries instead of the ±1/C init, so the decoded motion is not near-constant.
     params["codebooks"] = jax.random.normal(jax.random.PRNGKey(1), params["codebooks"].shape)
+    decoder = decoding.MotionDecoder.of(vqvae, params, extra, np.zeros(vqvae.model.input_dim, np.float32),
+                                        np.ones(vqvae.model.input_dim, np.float32))
     codes_total = frames // vqvae.model.frames_per_code
     seed = 1234
 
@@ -55,7 +66,7 @@ def worker(frames: int, chunk: int, compare: bool) -> dict:
     start = time.perf_counter()
     first_window_s = None
     out_frames = 0
-    for piece in decoding.streaming_decode(vqvae, params, extra, lazy_codes(), chunk_codes=chunk, stats=stats):
+    for piece in decoder.stream(lazy_codes(), chunk_codes=chunk, stats=stats, normalized=True):
         if first_window_s is None:
             first_window_s = time.perf_counter() - start
         out_frames += len(piece)
@@ -69,7 +80,7 @@ def worker(frames: int, chunk: int, compare: bool) -> dict:
                   radius=decoder_receptive_field(vqvae.model), window=stats["window_codes"],
                   windows=stats["windows"], max_buffer_codes=stats["max_buffer_codes"], wall_s=wall,
                   first_window_s=first_window_s,
-                  traces=decoding.streaming_trace_count(vqvae, stats["window_codes"]),
+                  traces=len(traces),
                   rss_before_mib=rss_before / 1024, rss_peak_stream_mib=rss_stream / 1024,
                   tracemalloc_peak_mib=py_peak / 2**20, platform=jax.devices()[0].platform)
     if compare:

@@ -6,7 +6,7 @@ shows (under the corpus params' names and values: `{"hand": "left", "count": 3}`
 them ("left wrist 0.31 m above the shoulder, 3 oscillations"). `judge(joints, family, expected)` checks one
 sentence's expectation; `calibrate(data_root, split)` runs every detector on every procedural motion of a
 corpus split (recall against the true params, and how often each detector fires on other families);
-`text_following(model, streams, seeds)` generates each prompt stream as one continuous motion and judges
+`text_following(generator, streams, seeds)` generates each prompt stream as one continuous motion and judges
 every sentence's segment.
 
 Frames, sides and units. Everything is measured in the body frame of each frame: the facing direction comes
@@ -36,7 +36,7 @@ between steps, walk_sideways needs it not to; raise_arms excludes waving and cla
 arms up needs them up for 1.7 s. The one overlap left is physical: stretch arms_up is raising both arms up,
 so raise_arms fires on it; `calibrate` reports how often each detector fires on every other family.
 
-Text-following protocol: each stream is generated once per seed with `t2lm_jax.generate.generate`; each
+Text-following protocol: each stream is generated once per seed with `t2lm_jax.generate.Generator`; each
 sentence is judged on its segment `[start, end)` with JUNCTION_TRIM frames (one code step) removed on each
 side of every junction between two sentences (not at the stream's first or last frame), never more than a
 quarter of the segment: the decoder's receptive field blends neighbouring sentences there.
@@ -1396,41 +1396,39 @@ def judged_span(start: int, end: int, total: int, trim: int = JUNCTION_TRIM) -> 
     return start + (cut if start > 0 else 0), end - (cut if end < total else 0)
 
 
-def check_stream_lengths(model, streams: Sequence[PromptStream]) -> None:
-    """T2LMError naming the stream for a sentence the model cannot generate (empty, or a length outside its
-    trained range after rounding to a multiple of l)."""
-    from t2lm_jax.generate import Prompt, rounded_frames
+def check_stream_lengths(generator, streams: Sequence[PromptStream]) -> None:
+    """T2LMError naming the stream for a sentence the generator's model cannot generate (empty, or a length
+    outside its trained range after rounding to a multiple of l: `Generator.frames`)."""
+    from t2lm_jax.generate import Prompt
 
     if not streams:
         raise T2LMError("no prompt streams")
     for stream in streams:
         try:
-            rounded_frames(model, [Prompt(p.text, p.frames) for p in stream.items])
+            generator.frames([Prompt(p.text, p.frames) for p in stream.items])
         except T2LMError as error:
             raise T2LMError(f"stream {stream.name!r}: {error}") from None
 
 
-def text_following(model, streams: Sequence[PromptStream], seeds: Sequence[int] = (0, 1), method: str = "concat",
-                   sampling=None, trim: int = JUNCTION_TRIM, progress: bool = False) -> dict:
-    """Generates every stream once per seed as one continuous motion (`t2lm_jax.generate.generate`) and
-    judges each sentence on its segment (`judged_span`). Returns {"seeds", "method", "trim", "sentences":
-    [one record per seed x sentence: seed, stream, position, text, family, expected, frames, segment,
-    judged, passed, detected, reason, detection]}. Lengths are validated for every stream first."""
+def text_following(generator, streams: Sequence[PromptStream], seeds: Sequence[int] = (0, 1),
+                   trim: int = JUNCTION_TRIM, progress: bool = False) -> dict:
+    """Generates every stream once per seed as one continuous motion (`t2lm_jax.generate.Generator.generate`,
+    with the generator's method and sampling) and judges each sentence on its segment (`judged_span`).
+    Returns {"seeds", "method", "trim", "sentences": [one record per seed x sentence: seed, stream, position,
+    text, family, expected, frames, segment, judged, passed, detected, reason, detection]}. Lengths are
+    validated for every stream first."""
     from tqdm.auto import tqdm
 
-    from t2lm_jax.generate import Prompt, generate
-    from t2lm_jax.sampling import SamplingConfig
+    from t2lm_jax.generate import Prompt
 
-    sampling = sampling or SamplingConfig()
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise T2LMError("--seeds: give at least one seed")
-    check_stream_lengths(model, streams)
+    check_stream_lengths(generator, streams)
     sentences = []
     jobs = [(seed, stream) for seed in seeds for stream in streams]
     for seed, stream in tqdm(jobs, desc="text following", disable=not progress):
-        motion = generate(model, [Prompt(p.text, p.frames) for p in stream.items], seed=seed, method=method,
-                          sampling=sampling)
+        motion = generator.generate([Prompt(p.text, p.frames) for p in stream.items], seed=seed)
         total = motion.num_frames
         for position, (prompt, segment) in enumerate(zip(stream.items, motion.segments)):
             a, b = judged_span(segment.start, segment.end, total, trim)
@@ -1442,7 +1440,7 @@ def text_following(model, streams: Sequence[PromptStream], seeds: Sequence[int] 
                 "passed": bool(verdict.passed), "detected": bool(verdict.detection.present),
                 "reason": verdict.reason, "detection": verdict.detection.to_json(),
             })
-    return {"seeds": seeds, "method": method, "trim": int(trim), "streams": len(streams),
+    return {"seeds": seeds, "method": generator.method, "trim": int(trim), "streams": len(streams),
             "sentences": sentences, "tolerances": tolerances()}
 
 

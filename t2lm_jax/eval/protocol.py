@@ -2,7 +2,8 @@
 
 Both score motions through an evaluator (any object with `embed_motions(features [B, T, D] raw, lengths [B])
 -> [B, E]` and `embed_captions(tokens: list of 'word/POS' tuples) -> [B, E]`, e.g. the folder written by the
-evaluator stage or the converted official checkpoint) and a model folder (`t2lm_jax.models.bundle`).
+evaluator stage or the converted official checkpoint) and a `t2lm_jax.generate.Generator` (a model folder with
+how to sample and decode).
 
 Single action (per replication r of R, seed [seed, r]): every entry of the split contributes one random caption
 and one random window (the reference loader's `get`), in a shuffled order; the model generates one motion per
@@ -33,10 +34,9 @@ from tqdm.auto import tqdm
 from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval import metrics as m
-from t2lm_jax.models.bundle import T2LMModel
+from t2lm_jax.decode import junction_frames
+from t2lm_jax.generate import Generator, Prompt
 from t2lm_jax.motion.representation import features_to_joints
-from t2lm_jax.sampling import SamplingConfig, concat_decode, junction_frames, long_term_decode, sample_codes
-from t2lm_jax.text.features import pad_rows, select_rows, text_features
 
 DEFAULT_METHODS = ("concat", "independent", "blend")  # compared by default (transition needs its own VQ-VAE)
 
@@ -48,56 +48,22 @@ class MotionEvaluator(Protocol):
 
 
 # ----------------------------------------------------------------------------------------------------------
-# generation in batches
+# generation
 
 
-class BatchGenerator:
-    """Samples codes for many independent sentences at once and decodes each (raw features out)."""
+def protocol_key(seed) -> jax.Array:
+    """The sampling key of a protocol draw: PRNGKey(0) folded with each value of `seed` (an int or a list)."""
+    key = jax.random.PRNGKey(0)
+    for value in np.atleast_1d(seed):
+        key = jax.random.fold_in(key, int(value))
+    return key
 
-    def __init__(self, model: T2LMModel, sampling: SamplingConfig = SamplingConfig(), backbone=None,
-                 batch_size: int = 64):
-        from t2lm_jax.text.select import load_text_backbone
 
-        self.model = model
-        self.sampling = sampling
-        self.backbone = backbone or load_text_backbone(model.text_backbone)
-        self.batch_size = int(batch_size)
-
-    def clamp_frames(self, frames: Sequence[int]) -> np.ndarray:
-        """Lengths rounded down to multiples of l and clipped to the model's trained range."""
-        step = self.model.frames_per_code
-        frames = np.asarray(frames, np.int64) // step * step
-        return np.clip(frames, self.model.min_frames, self.model.max_frames)
-
-    def codes(self, texts: Sequence[str], frames: Sequence[int], seed) -> list[np.ndarray]:
-        """Codes [frames_i / l, K] per sentence; batch b uses PRNGKey fold_in(seed key, b)."""
-        model = self.model
-        frames = self.clamp_frames(frames)
-        text = text_features(self.backbone, list(texts), model.text2code.text_tokens)
-        base = jax.random.PRNGKey(0)
-        for value in np.atleast_1d(seed):
-            base = jax.random.fold_in(base, int(value))
-        out = []
-        for batch, start in enumerate(range(0, len(texts), self.batch_size)):
-            part = slice(start, start + self.batch_size)
-            steps = (frames[part] // model.frames_per_code).astype(np.int32)
-            rows = len(steps)
-            padded_text = pad_rows(select_rows(text, np.arange(len(texts))[part]), self.batch_size)
-            padded_steps = np.concatenate([steps, np.repeat(steps[-1:], self.batch_size - rows)])
-            codes = np.asarray(sample_codes(model.text2code, model.text2code_params, padded_text, padded_steps,
-                                            jax.random.fold_in(base, batch), self.sampling,
-                                            num_steps=model.text2code.max_code_len))
-            out.extend(codes[i, :steps[i]] for i in range(rows))
-        return out
-
-    def decode(self, codes: np.ndarray) -> np.ndarray:
-        """Raw (de-normalised) features [l*Tz, D] of one code sequence."""
-        model = self.model
-        normalized, _ = concat_decode(model.vqvae, model.vqvae_params, model.vqvae_extra, [codes])
-        return np.asarray(normalized, np.float32) * model.std + model.mean
-
-    def features(self, texts: Sequence[str], frames: Sequence[int], seed) -> list[np.ndarray]:
-        return [self.decode(codes) for codes in self.codes(texts, frames, seed)]
+def protocol_prompts(generator: Generator, records) -> list[Prompt]:
+    """One prompt per dataset record (caption, window length). A window outside the model's trained range is
+    asked at the nearest trained length (the protocol's choice; the Generator refuses such lengths)."""
+    model = generator.model
+    return [Prompt(r.caption, int(np.clip(r.length, model.min_frames, model.max_frames))) for r in records]
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -135,8 +101,8 @@ def _row(text_emb, motion_emb, gt_stats, rng) -> dict:
     }
 
 
-def single_action_protocol(generator: BatchGenerator, evaluator: MotionEvaluator, dataset: HumanML3DDataset,
-                           replications: int = 20, seed: int = 0, mm_texts: int = 0,
+def single_action_protocol(generator: Generator, evaluator: MotionEvaluator, dataset: HumanML3DDataset,
+                           replications: int = 20, seed: int = 0, mm_texts: int = 0, batch_size: int = 64,
                            progress: bool = True) -> dict:
     """{"ground_truth": {metric: (mean, conf)}, "model": {...}, "replications": R, "items": N}."""
     if dataset.normalize:
@@ -150,14 +116,15 @@ def single_action_protocol(generator: BatchGenerator, evaluator: MotionEvaluator
         records = _draw(dataset, rng, pool)
         text_emb = np.asarray(evaluator.embed_captions([r.tokens for r in records]))
         gt_emb = _embed_records(evaluator, [r.motion for r in records])
-        generated = generator.features([r.caption for r in records], [r.length for r in records], [seed, rep])
+        generated = generator.sentence_features(protocol_prompts(generator, records), protocol_key([seed, rep]),
+                                                batch_size)
         gen_emb = _embed_records(evaluator, generated)
         gt_rows.append(_row(text_emb, gt_emb, gt_stats, rng))
         row = _row(text_emb, gen_emb, gt_stats, rng)
         if mm_texts:
             chosen = records[:mm_texts]
-            samples = [generator.features([r.caption] * m.MULTIMODALITY_SAMPLES,
-                                          [r.length] * m.MULTIMODALITY_SAMPLES, [seed, rep, 7, i])
+            samples = [generator.sentence_features(protocol_prompts(generator, [r] * m.MULTIMODALITY_SAMPLES),
+                                                   protocol_key([seed, rep, 7, i]), batch_size)
                        for i, r in enumerate(chosen)]
             mm_emb = np.stack([_embed_records(evaluator, s) for s in samples])
             row["MultiModality"] = m.multimodality(mm_emb, m.MULTIMODALITY_PAIRS, rng=rng)
@@ -171,12 +138,12 @@ def single_action_protocol(generator: BatchGenerator, evaluator: MotionEvaluator
 # long term
 
 
-def decode_stream(model: T2LMModel, codes: list[np.ndarray], method: str, blend_frames: int = 8):
+def decode_stream(decoder, codes: list[np.ndarray], method: str):
     """(raw features [T, D], transition frames) of one stream's per-sentence codes decoded by `method`
-    (`sampling.long_term_decode`); transitions are `sampling.junction_frames`."""
-    normalized, spans = long_term_decode(model.vqvae, model.vqvae_params, model.vqvae_extra, codes, method,
-                                         blend_frames)
-    return np.asarray(normalized, np.float32) * model.std + model.mean, junction_frames(spans)
+    through `decoder.decode(codes, method)` (a `Generator`, or a `MotionDecoder` of a VQ-VAE alone);
+    transitions are `decode.junction_frames`."""
+    features, spans = decoder.decode(codes, method)
+    return features, junction_frames(spans)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -235,23 +202,23 @@ def draw_streams(dataset: HumanML3DDataset, num_streams: int, rng: np.random.Gen
     return streams
 
 
-def long_term_protocol(generator: BatchGenerator, evaluator: MotionEvaluator, dataset: HumanML3DDataset,
+def long_term_protocol(generator: Generator, evaluator: MotionEvaluator, dataset: HumanML3DDataset,
                        num_streams: int = 64, methods: Sequence[str] = DEFAULT_METHODS, seed: int = 0,
-                       blend_frames: int = 8, min_sentences: int = 2, max_sentences: int = 4,
+                       min_sentences: int = 2, max_sentences: int = 4, batch_size: int = 64,
                        progress: bool = True) -> dict:
     """{method: `long_term_scores`, "ground_truth": {"jerk_level", "windows"}, "streams": S}."""
     ground_truth = GroundTruthWindows.of(evaluator, dataset)
     rng = np.random.default_rng([seed, 2_000_003])
     streams = draw_streams(dataset, num_streams, rng, min_sentences, max_sentences)
-    flat_codes = generator.codes([r.caption for s in streams for r in s], [r.length for s in streams for r in s],
-                                 [seed, 3])
+    flat_codes = generator.sentence_codes(protocol_prompts(generator, [r for s in streams for r in s]),
+                                          protocol_key([seed, 3]), batch_size)
     stream_codes, position = [], 0
     for stream in streams:
         stream_codes.append(flat_codes[position:position + len(stream)])
         position += len(stream)
     results = {}
     for method in methods:
-        decoded = [decode_stream(generator.model, codes, method, blend_frames)
+        decoded = [decode_stream(generator, codes, method)
                    for codes in tqdm(stream_codes, desc=f"long-term {method}", disable=not progress)]
         results[method] = long_term_scores(evaluator, decoded, ground_truth, rng)
     results["ground_truth"] = {"jerk_level": ground_truth.jerk_level, "windows": len(ground_truth.embeddings)}
@@ -313,6 +280,6 @@ def write_report(results: dict, out: str | Path, title: str = "Evaluation", over
     return Path(out)
 
 
-__all__ = ["BatchGenerator", "DEFAULT_METHODS", "GroundTruthWindows", "MotionEvaluator", "decode_stream",
-           "draw_streams", "long_term_protocol", "long_term_scores", "markdown_report", "single_action_protocol",
+__all__ = ["DEFAULT_METHODS", "GroundTruthWindows", "MotionEvaluator", "decode_stream",
+           "draw_streams", "long_term_protocol", "protocol_key", "protocol_prompts", "long_term_scores", "markdown_report", "single_action_protocol",
            "write_report"]

@@ -1,7 +1,7 @@
 """How well a VQ-VAE reconstructs each action family: encode → decode whole motions of a split, joint errors.
 
     from t2lm_jax.eval.reconstruction import family_reconstruction, reconstruction_markdown
-    rows = family_reconstruction(vqvae, params, extra, mean, std, "data/starter", split="val")
+    rows = family_reconstruction(load_model("DIR"), "data/starter", split="val")  # or load_vqvae_run("W")
 
 Per motion (its first floor(T / l) * l frames, whole, no cropping), with joints recovered from the features by
 `features_to_joints` for both the ground truth and the reconstruction:
@@ -50,10 +50,12 @@ def joint_errors(target: np.ndarray, recon: np.ndarray) -> dict:
             "ankle_mm": ankles.mean(), "worst_ankle_mm": ankles.max()}
 
 
-def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path, split: str = "val",
-                          judge: bool = False) -> dict:
+def family_reconstruction(autoencoder, data_root: str | Path, split: str = "val", judge: bool = False) -> dict:
     """{family: {"motions": n, <FAMILY_ERROR_KEYS>: mean[, "detected": share]}} over the motions of `split`
-    (see the module docstring), plus "all"; with judge, also "failures": [(motion id, family, reason)]."""
+    (see the module docstring), plus "all"; with judge, also "failures": [(motion id, family, reason)].
+
+    autoencoder: a model folder's `T2LMModel` or a training run's `VQVAERun`: anything with frames_per_code,
+    the feature normalisation mean / std [D] and `reconstruct(normalised [B, T, D]) -> normalised [B, T, D]`."""
     from t2lm_jax.eval import families as detectors
 
     root = Path(data_root)
@@ -62,9 +64,9 @@ def family_reconstruction(vqvae, params, extra, mean, std, data_root: str | Path
         raise T2LMError(f"{split_file}: no such split file")
     metadata_file = root / "metadata.json"
     metadata = json.loads(metadata_file.read_text()).get("motions", {}) if metadata_file.is_file() else {}
-    frames_per_code = vqvae.model.frames_per_code
-    mean, std = np.asarray(mean, np.float32), np.asarray(std, np.float32)
-    reconstruct = jax.jit(lambda features: vqvae.decode(params, extra, vqvae.encode(params, extra, features)))
+    frames_per_code = autoencoder.frames_per_code
+    mean, std = np.asarray(autoencoder.mean, np.float32), np.asarray(autoencoder.std, np.float32)
+    reconstruct = jax.jit(autoencoder.reconstruct)
     per_family: dict[str, list[dict]] = {}
     failures: list[tuple[str, str, str]] = []
     for motion_id in split_file.read_text().split():

@@ -28,9 +28,11 @@ from safetensors.numpy import load_file, save_file
 from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json, staged_folder
 from t2lm_jax.models.configs import fields_from_mapping
-from t2lm_jax.models.quantizer import QuantizerConfig
+from t2lm_jax.decode import MotionDecoder
+from t2lm_jax.models.quantizer import QuantizerConfig, codes_to_latents, latents_to_codes
 from t2lm_jax.models.text2code import Text2CodeConfig, init_text2code
-from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
+from t2lm_jax.models.vqvae import VQVAE, Decoder, VQVAEConfig
+from t2lm_jax.sampler import CodeSampler
 
 BUNDLE_FORMAT = "t2lm_jax.model/1"
 MODEL_FILE = "model.json"
@@ -38,36 +40,58 @@ VQVAE_FILE = "vqvae.safetensors"
 TEXT2CODE_FILE = "text2code.safetensors"
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class T2LMModel:
-    """Everything needed to turn sentences and lengths into motion.
+    """Everything needed to turn sentences and lengths into motion, as bound objects that own their arrays.
 
-    vqvae / vqvae_params / vqvae_extra: the VQ-VAE and the arrays `VQVAE.decode` takes (extra holds the
-    codebooks of an EMA quantizer). text2code / text2code_params: `Text2CodeConfig` and its params (no
-    "params" wrapper). mean / std [D]: feature normalisation of the VQ-VAE's training data. text_backbone: a
-    `t2lm_jax.text.select` spec ("minilm", "clip:FOLDER"). min_frames / max_frames: the window lengths the
-    text-to-code model was trained on (multiples of l). info: provenance (free-form JSON).
+    decoder: the `MotionDecoder` (VQ-VAE decoder params, codebooks, transition vectors, mean / std).
+    sampler: the `CodeSampler` (text-to-code config and params). vqvae / encoder_params: the VQ-VAE's
+    description (configs, what model.json records) and its encoder weights (for reconstruction checks;
+    generation does not need them). text_backbone: a `t2lm_jax.text.select` spec ("minilm", "clip:FOLDER").
+    min_frames / max_frames: the window lengths the text-to-code model was trained on (multiples of l).
+    info: provenance (free-form JSON).
     """
 
     vqvae: VQVAE
-    vqvae_params: Any
-    vqvae_extra: Any
-    text2code: Text2CodeConfig
-    text2code_params: Any
-    mean: np.ndarray
-    std: np.ndarray
+    encoder_params: Any
+    decoder: MotionDecoder
+    sampler: CodeSampler
     text_backbone: str
     min_frames: int
     max_frames: int
     info: dict = dataclasses.field(default_factory=dict)
 
+    @classmethod
+    def of(cls, vqvae: VQVAE, params, extra, mean, std, text2code: Text2CodeConfig, text2code_params,
+           text_backbone: str, min_frames: int, max_frames: int, info: dict | None = None) -> "T2LMModel":
+        """A model from a training run's arrays: the VQ-VAE's (params, extra) as training keeps them (where
+        the codebooks live is settled here, once) and the text-to-code params."""
+        return cls(vqvae, params["encoder"], MotionDecoder.of(vqvae, params, extra, mean, std),
+                   CodeSampler(text2code, text2code_params), text_backbone, int(min_frames), int(max_frames),
+                   dict(info or {}))
+
     @property
     def frames_per_code(self) -> int:
-        return self.vqvae.model.frames_per_code
+        return self.decoder.frames_per_code
 
     @property
     def joints_num(self) -> int:
-        return (self.vqvae.model.input_dim + 1) // 12
+        return (self.decoder.config.input_dim + 1) // 12
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.decoder.mean
+
+    @property
+    def std(self) -> np.ndarray:
+        return self.decoder.std
+
+    def reconstruct(self, normalized: jax.Array) -> jax.Array:
+        """Normalised features [B, T, D] encoded to codes and decoded again (T a multiple of l)."""
+        latents = self.vqvae.encode_latents({"encoder": self.encoder_params}, normalized)
+        codes = latents_to_codes(latents, self.decoder.codebooks)
+        return Decoder(self.decoder.config).apply({"params": self.decoder.params},
+                                                  codes_to_latents(codes, self.decoder.codebooks))
 
 
 def _flatten(tree: Mapping, prefix: str) -> dict[str, np.ndarray]:
@@ -129,15 +153,18 @@ def _vqvae_from_json(values: Mapping, where: str) -> VQVAE:
 def save_model(model: T2LMModel, folder: str | os.PathLike, overwrite: bool = False) -> Path:
     """Writes `model` as a model folder (see the module docstring); returns the folder."""
     folder = Path(folder)
-    codebooks = model.vqvae.codebooks(model.vqvae_params, model.vqvae_extra)
-    vqvae_arrays = _flatten({k: v for k, v in model.vqvae_params.items() if k != "codebooks"}, "params")
-    vqvae_arrays["codebooks"] = np.asarray(codebooks, np.float32)
-    vqvae_arrays["normalization/mean"] = np.asarray(model.mean, np.float32)
-    vqvae_arrays["normalization/std"] = np.asarray(model.std, np.float32)
+    decoder = model.decoder
+    vqvae_params = {"encoder": model.encoder_params, "decoder": decoder.params}
+    if decoder.transition is not None:
+        vqvae_params["transition"] = decoder.transition
+    vqvae_arrays = _flatten(vqvae_params, "params")
+    vqvae_arrays["codebooks"] = np.asarray(decoder.codebooks, np.float32)
+    vqvae_arrays["normalization/mean"] = np.asarray(decoder.mean, np.float32)
+    vqvae_arrays["normalization/std"] = np.asarray(decoder.std, np.float32)
     description = {
         "format": BUNDLE_FORMAT,
         "vqvae": _vqvae_to_json(model.vqvae),
-        "text2code": dataclasses.asdict(model.text2code),
+        "text2code": dataclasses.asdict(model.sampler.config),
         "text_backbone": model.text_backbone,
         "frames": {"min": int(model.min_frames), "max": int(model.max_frames),
                    "per_code": model.frames_per_code},
@@ -145,7 +172,7 @@ def save_model(model: T2LMModel, folder: str | os.PathLike, overwrite: bool = Fa
     }
     with staged_folder(folder, overwrite, what="model folder") as staging:
         save_file(vqvae_arrays, str(staging / VQVAE_FILE))
-        save_file(_flatten(model.text2code_params, "params"), str(staging / TEXT2CODE_FILE))
+        save_file(_flatten(model.sampler.params, "params"), str(staging / TEXT2CODE_FILE))
         (staging / MODEL_FILE).write_text(json.dumps(description, indent=2, sort_keys=True) + "\n")
     return folder
 
@@ -181,19 +208,18 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
             raise T2LMError(f"{folder / VQVAE_FILE}: tensor {key} has shape {list(vqvae_arrays[key].shape)} but "
                             f"model.json's VQ-VAE needs {list(shape)}")
     params = _unflatten(vqvae_arrays, "params")
-    codebooks = jnp.asarray(vqvae_arrays["codebooks"])
-    if vqvae.quantizer.ema:
-        extra = {"quantizer": {"codebooks": codebooks}}
-    else:
-        params["codebooks"], extra = codebooks, {}
+    transition = params.get("transition") if vqvae.transition_latents else None
+    decoder = MotionDecoder(vqvae.model, params["decoder"], jnp.asarray(vqvae_arrays["codebooks"]),
+                            np.asarray(vqvae_arrays["normalization/mean"], np.float32),
+                            np.asarray(vqvae_arrays["normalization/std"], np.float32), transition)
     text2code_arrays = _read_tensors(folder / TEXT2CODE_FILE)
     expected = jax.eval_shape(lambda key: init_text2code(text2code, key), jax.random.PRNGKey(0))["params"]
     _check_shapes(text2code_arrays, expected, "params", folder / TEXT2CODE_FILE, "text-to-code model")
     text2code_params = _unflatten(text2code_arrays, "params")
     frames = description.get("frames", {})
-    return T2LMModel(vqvae=vqvae, vqvae_params=params, vqvae_extra=extra, text2code=text2code,
-                     text2code_params=text2code_params, mean=vqvae_arrays["normalization/mean"],
-                     std=vqvae_arrays["normalization/std"], text_backbone=description.get("text_backbone", "minilm"),
+    return T2LMModel(vqvae=vqvae, encoder_params=params["encoder"], decoder=decoder,
+                     sampler=CodeSampler(text2code, text2code_params),
+                     text_backbone=description.get("text_backbone", "minilm"),
                      min_frames=int(frames.get("min", vqvae.model.frames_per_code)),
                      max_frames=int(frames.get("max", text2code.max_code_len * vqvae.model.frames_per_code)),
                      info=description.get("info", {}))

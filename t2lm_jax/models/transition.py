@@ -5,7 +5,7 @@ by every sequence). Training: with probability `prob` per sequence, a span of n 
 z_q (after the straight-through estimator) at a uniformly random start is replaced by the n vectors, so the
 decoder learns to decode across them (`substitute_transitions`). Long-term decoding: the n vectors are
 inserted between consecutive sentences' quantized latents, z_q_1, T, z_q_2, T, ..., z_q_S, and the whole
-sequence is decoded once (`insert_transitions`; `t2lm_jax.sampling.transition_decode`).
+sequence is decoded once (`insert_transitions`; `t2lm_jax.decode`, method "transition").
 
 The paper reports this variant (n = 2, 4, 6) as worse than plain concatenation; it is here as an ablation.
 """
@@ -18,25 +18,9 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from t2lm_jax.errors import T2LMError
-
 # Standard deviation of the initial transition vectors: small, so that at the start of training a transition
 # span looks to the decoder like the near-zero latents it already meets in its zero padding at sequence ends.
 TRANSITION_INIT_STD = 0.02
-
-
-def check_num_latents(num_latents, what: str = "transition_latents") -> int:
-    """num_latents as a non-negative int; raises T2LMError naming `what` otherwise."""
-    if not isinstance(num_latents, int) or isinstance(num_latents, bool) or num_latents < 0:
-        raise T2LMError(f"{what} must be a non-negative integer, got {num_latents!r}")
-    return num_latents
-
-
-def check_prob(prob, what: str = "transition prob") -> float:
-    """prob as a float in [0, 1]; raises T2LMError naming `what` otherwise."""
-    if isinstance(prob, bool) or not isinstance(prob, (int, float)) or not 0.0 <= float(prob) <= 1.0:
-        raise T2LMError(f"{what} must be a number in [0, 1], got {prob!r}")
-    return float(prob)
 
 
 def init_transition(rng: jax.Array, num_latents: int, code_dim: int, dtype=jnp.float32) -> jax.Array:
@@ -91,8 +75,7 @@ def insert_transitions(latent_segments: Sequence[jax.Array], transition: jax.Arr
     Returns [sum_i Tz_i + (S-1)*n, d]; one segment comes back as it is.
     """
     chex.assert_rank(transition, 2)
-    if not latent_segments:
-        raise T2LMError("insert_transitions: need at least one latent segment")
+    assert latent_segments, "insert_transitions: need at least one latent segment"
     pieces = []
     for index, latents in enumerate(latent_segments):
         chex.assert_rank(latents, 2)

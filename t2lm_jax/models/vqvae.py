@@ -19,7 +19,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.config_rules import assert_valid
 from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models import quantizer as q
 from t2lm_jax.models import transition as transition_lib
@@ -59,16 +59,8 @@ class VQVAEConfig:
     activation: str = "relu"
     dtype: str = "float32"
 
-    def __post_init__(self):
-        for name in ("input_dim", "width", "code_dim", "depth", "dilation_growth", "down_levels"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise T2LMError(f"VQ-VAE config: {name} must be a positive integer, got {value!r}")
-        if self.activation not in _ACTIVATIONS:
-            raise T2LMError(
-                f"VQ-VAE config: activation must be one of {sorted(_ACTIVATIONS)}, got {self.activation!r}")
-        if self.dtype not in _DTYPES:
-            raise T2LMError(f"VQ-VAE config: dtype must be one of {sorted(_DTYPES)}, got {self.dtype!r}")
+    def __post_init__(self):  # values from a user are refused by models.configs.fields_from_mapping
+        assert_valid(self)
 
     @property
     def frames_per_code(self) -> int:
@@ -84,17 +76,6 @@ class VQVAEConfig:
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "VQVAEConfig":
         """Builds a config from a dict / ml_collections ConfigDict; unknown keys are an error."""
         return cls(**fields_from_mapping(cls, mapping, "VQ-VAE"))
-
-
-def paper_config(**overrides) -> VQVAEConfig:
-    """The paper's / T2M-GPT's shape: width 512, d 512, depth 3, dilation growth 3, 2 levels (l = 4)."""
-    return dataclasses.replace(VQVAEConfig(), **overrides)
-
-
-def tiny_config(**overrides) -> VQVAEConfig:
-    """A small variant for tests and smoke runs: width 64, d 64, depth 2, 2 levels (l = 4)."""
-    base = VQVAEConfig(width=64, code_dim=64, depth=2, dilation_growth=3, down_levels=2)
-    return dataclasses.replace(base, **overrides)
 
 
 def torch_conv_kernel_init(key, shape, dtype=jnp.float32):
@@ -119,8 +100,13 @@ class Conv1D(nn.Module):
     dtype: Any = jnp.float32
 
     @nn.compact
-    def __call__(self, inputs: jax.Array) -> jax.Array:
+    def __call__(self, inputs: jax.Array, valid_length: jax.Array | None = None) -> jax.Array:
+        """valid_length (optional, traced): input positions >= it are zeroed first, so the outputs that
+        depend only on the first valid_length inputs equal those of a sequence that ends there."""
         chex.assert_rank(inputs, 3)
+        if valid_length is not None:
+            keep = jnp.arange(inputs.shape[1]) < valid_length
+            inputs = jnp.where(keep[None, :, None], inputs, jnp.zeros((), inputs.dtype))
         if isinstance(self.padding, int):
             pad_lo = pad_hi = self.padding
         else:
@@ -166,15 +152,15 @@ class ResBlock(nn.Module):
     dtype: Any = jnp.float32
 
     @nn.compact
-    def __call__(self, inputs: jax.Array) -> jax.Array:
+    def __call__(self, inputs: jax.Array, valid_length: jax.Array | None = None) -> jax.Array:
         chex.assert_rank(inputs, 3)
         chex.assert_axis_dimension(inputs, 2, self.width)
         act = _ACTIVATIONS[self.activation]
         hidden = act(inputs)
         hidden = Conv1D(self.width, RES_KERNEL, dilation=self.dilation, padding=self.dilation,
-                        dtype=self.dtype, name="conv_dilated")(hidden)
+                        dtype=self.dtype, name="conv_dilated")(hidden, valid_length)
         hidden = act(hidden)
-        hidden = Conv1D(self.width, 1, dtype=self.dtype, name="conv_pointwise")(hidden)
+        hidden = Conv1D(self.width, 1, dtype=self.dtype, name="conv_pointwise")(hidden, valid_length)
         return inputs + hidden
 
 
@@ -187,10 +173,11 @@ class ResStack(nn.Module):
     dtype: Any = jnp.float32
 
     @nn.compact
-    def __call__(self, inputs: jax.Array) -> jax.Array:
+    def __call__(self, inputs: jax.Array, valid_length: jax.Array | None = None) -> jax.Array:
         hidden = inputs
         for index, dilation in enumerate(self.dilations):
-            hidden = ResBlock(self.width, dilation, self.activation, self.dtype, name=f"block_{index}")(hidden)
+            hidden = ResBlock(self.width, dilation, self.activation, self.dtype,
+                              name=f"block_{index}")(hidden, valid_length)
         return hidden
 
 
@@ -207,10 +194,9 @@ class Encoder(nn.Module):
         chex.assert_axis_dimension(features, 2, cfg.input_dim)
         batch, length, _ = features.shape
         frames_per_code = cfg.frames_per_code
-        if length < 1 or length % frames_per_code:
-            raise T2LMError(
-                f"VQ-VAE encoder: the number of frames must be a positive multiple of {frames_per_code} "
-                f"(2**down_levels), got T={length}")
+        assert length >= 1 and length % frames_per_code == 0, (
+            f"VQ-VAE encoder: the number of frames must be a positive multiple of {frames_per_code} "
+            f"(2**down_levels), got T={length}")
         hidden = Conv1D(cfg.width, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype, name="conv_in")(features)
         hidden = nn.relu(hidden)
         for level in range(cfg.down_levels):
@@ -224,28 +210,41 @@ class Encoder(nn.Module):
 
 
 class Decoder(nn.Module):
-    """Latents [B, Tz, code_dim] → motion features [B, l*Tz, input_dim]."""
+    """Latents [B, Tz, code_dim] → motion features [B, l*Tz, input_dim].
+
+    valid_codes (optional, traced): latents at code steps >= valid_codes are padding; the input of every conv
+    is zeroed from the matching position on (valid_codes * frames per step at each level), so the frames of
+    the first valid_codes code steps decode exactly as a sequence that ends there (the decoder's own zero
+    padding). That is what lets a streaming decode run fixed-size windows through one compilation.
+    """
 
     config: VQVAEConfig
 
     @nn.compact
-    def __call__(self, latents: jax.Array) -> jax.Array:
+    def __call__(self, latents: jax.Array, valid_codes: jax.Array | None = None) -> jax.Array:
         cfg = self.config
         dtype = _DTYPES[cfg.dtype]
         chex.assert_rank(latents, 3)
         chex.assert_axis_dimension(latents, 2, cfg.code_dim)
         batch, code_length, _ = latents.shape
-        hidden = Conv1D(cfg.width, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype, name="conv_in")(latents)
+
+        def valid(hidden):  # valid positions at the resolution of `hidden`
+            return None if valid_codes is None else valid_codes * (hidden.shape[1] // code_length)
+
+        hidden = Conv1D(cfg.width, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype,
+                        name="conv_in")(latents, valid(latents))
         hidden = nn.relu(hidden)
         for level in range(cfg.down_levels):
-            hidden = ResStack(cfg.width, cfg.dilations, cfg.activation, dtype, name=f"res_{level}")(hidden)
+            hidden = ResStack(cfg.width, cfg.dilations, cfg.activation, dtype,
+                              name=f"res_{level}")(hidden, valid(hidden))
             hidden = upsample_nearest(hidden, UPSAMPLE_FACTOR)
             hidden = Conv1D(cfg.width, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype,
-                            name=f"up_{level}")(hidden)
-        hidden = Conv1D(cfg.width, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype, name="conv_mid")(hidden)
+                            name=f"up_{level}")(hidden, valid(hidden))
+        hidden = Conv1D(cfg.width, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype,
+                        name="conv_mid")(hidden, valid(hidden))
         hidden = nn.relu(hidden)
         features = Conv1D(cfg.input_dim, STEM_KERNEL, padding=STEM_KERNEL // 2, dtype=dtype,
-                          name="conv_out")(hidden)
+                          name="conv_out")(hidden, valid(hidden))
         chex.assert_shape(features, (batch, code_length * cfg.frames_per_code, cfg.input_dim))
         return features
 
@@ -308,7 +307,7 @@ class VQVAE:
 
     `transition_latents` = n > 0 adds `params["transition"]` [n, d], the learned transition vectors of the
     T2LM ablation (`t2lm_jax.models.transition`): training substitutes them for random spans of z_q, long-term
-    decoding inserts them between sentences (`t2lm_jax.sampling.transition_decode`). 0 (the default) is the
+    decoding inserts them between sentences (`t2lm_jax.decode`, method "transition"). 0 (the default) is the
     standard VQ-VAE, with exactly the parameters and initial values it had before the field existed.
     """
 
@@ -316,12 +315,8 @@ class VQVAE:
     quantizer: q.QuantizerConfig
     transition_latents: int = 0
 
-    def __post_init__(self):
-        transition_lib.check_num_latents(self.transition_latents, "VQVAE transition_latents")
-        if self.quantizer.code_dim != self.model.code_dim:
-            raise T2LMError(
-                f"quantizer.code_dim={self.quantizer.code_dim} must equal model.code_dim={self.model.code_dim}"
-            )
+    def __post_init__(self):  # values from a user are refused by models.configs.fields_from_mapping
+        assert_valid(self)
 
     def init(self, rng: jax.Array) -> tuple[dict, dict]:
         """(params, extra) for a fresh model."""
@@ -347,13 +342,10 @@ class VQVAE:
         return extra["quantizer"]["codebooks"] if self.quantizer.ema else params["codebooks"]
 
     def transition(self, params: dict) -> jax.Array:
-        """The learned transition vectors [n, d]; T2LMError when this VQ-VAE has none (transition_latents 0)."""
-        if not self.transition_latents:
-            raise T2LMError("this VQ-VAE has no transition latents (transition_latents=0; train one with "
-                            "--config.transition.num_latents=N)")
-        if "transition" not in params:
-            raise T2LMError(f"transition_latents={self.transition_latents} but the parameters have no "
-                            f"'transition' entry (keys: {sorted(params)})")
+        """The learned transition vectors [n, d] (this VQ-VAE must have some: transition_latents > 0)."""
+        assert self.transition_latents, "this VQ-VAE has no transition latents (transition_latents=0)"
+        assert "transition" in params, (f"transition_latents={self.transition_latents} but the parameters have "
+                                        f"no 'transition' entry (keys: {sorted(params)})")
         transition = params["transition"]
         chex.assert_shape(transition, (self.transition_latents, self.model.code_dim))
         return transition

@@ -37,6 +37,7 @@ from tqdm.auto import tqdm
 
 from t2lm_jax.data.batching import mirror_permutation
 from t2lm_jax.data.humanml3d import HumanML3DDataset, read_mean_std
+from t2lm_jax.decode import MotionDecoder
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import atomic_write
 from t2lm_jax.models.text2code import (
@@ -45,9 +46,9 @@ from t2lm_jax.models.text2code import (
     corrupt_codes,
     init_text2code,
     step_mask,
+    text2code_config,
     text2code_loss,
 )
-from t2lm_jax.models.transformer import TransformerConfig
 from t2lm_jax.models.vqvae import VQVAE
 from t2lm_jax.text.features import TextFeatures, text_features
 from t2lm_jax.text.select import load_text_backbone
@@ -78,6 +79,19 @@ class VQVAERun:
     std: np.ndarray
     step: int
     workdir: str
+
+    @property
+    def frames_per_code(self) -> int:
+        return self.vqvae.model.frames_per_code
+
+    @property
+    def decoder(self) -> MotionDecoder:
+        """The run's decoder bound to its arrays (`t2lm_jax.decode.MotionDecoder`)."""
+        return MotionDecoder.of(self.vqvae, self.params, self.extra, self.mean, self.std)
+
+    def reconstruct(self, normalized: jax.Array) -> jax.Array:
+        """Normalised features [B, T, D] encoded to codes and decoded again (T a multiple of l)."""
+        return self.vqvae.decode(self.params, self.extra, self.vqvae.encode(self.params, self.extra, normalized))
 
 
 def load_vqvae_run(workdir: str | os.PathLike, step: int | None = None) -> VQVAERun:
@@ -288,21 +302,13 @@ def text_tokens_of(config) -> int:
 
 
 def text2code_config_from(config, vqvae: VQVAE, text_dim: int, token_dim: int = 0) -> Text2CodeConfig:
-    """The Text2CodeConfig of `config.model`; books, codebook size and code length follow the VQ-VAE and
-    config.data.max_frames, text_dim (and token_dim) the backbone, text_tokens config.text.tokens."""
-    model = config.model
-    max_code_len = config.data.max_frames // vqvae.model.frames_per_code
-    text_tokens = text_tokens_of(config)
-
-    def stack(num_layers: int, causal: bool, max_len: int) -> TransformerConfig:
-        return TransformerConfig(width=model.width, num_layers=num_layers, num_heads=model.num_heads,
-                                 mlp_dim=model.mlp_dim, dropout=model.dropout, max_len=max_len, causal=causal)
-
-    return Text2CodeConfig(text_dim=int(text_dim), width=model.width, num_books=vqvae.quantizer.num_books,
-                           codebook_size=vqvae.quantizer.codebook_size, max_code_len=max_code_len,
-                           h1=stack(model.h1_layers, False, text_tokens + 2 + max_code_len),
-                           h2=stack(model.h2_layers, True, max_code_len), dropout=model.input_dropout,
-                           text_tokens=text_tokens, token_dim=int(token_dim) if text_tokens else 0)
+    """The Text2CodeConfig of `config.model` (`models.text2code.text2code_config`: values the model refuses raise
+    T2LMError naming them); books, codebook size and code length follow the VQ-VAE and config.data.max_frames,
+    text_dim (and token_dim) the backbone, text_tokens config.text.tokens."""
+    return text2code_config(config.model, text_dim=text_dim, num_books=vqvae.quantizer.num_books,
+                            codebook_size=vqvae.quantizer.codebook_size,
+                            max_code_len=config.data.max_frames // vqvae.model.frames_per_code,
+                            text_tokens=text_tokens_of(config), token_dim=token_dim)
 
 
 def make_loss_fn(cfg: Text2CodeConfig, corruption_prob: float, uniform_corruption: bool):
@@ -433,7 +439,6 @@ def export_model(workdir: str | os.PathLike, out: str | os.PathLike, step: int |
         "t2m_step": t2m_step, "data_root": codes.meta["data_root"], "train_items": len(codes),
         "text_weights_sha256": codes.meta["text_weights_sha256"],
     }
-    model = T2LMModel(vqvae=run.vqvae, vqvae_params=run.params, vqvae_extra=run.extra, text2code=cfg,
-                      text2code_params=tree["params"], mean=run.mean, std=run.std,
-                      text_backbone=config.text.backbone, min_frames=min_frames, max_frames=max_frames, info=info)
+    model = T2LMModel.of(run.vqvae, run.params, run.extra, run.mean, run.std, cfg, tree["params"],
+                         config.text.backbone, min_frames, max_frames, info)
     return save_model(model, out, overwrite=overwrite)

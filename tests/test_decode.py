@@ -1,28 +1,40 @@
-"""Long-term decoding: concat = one decode, streaming = full decode, independent / blend lengths and mixing."""
+"""Long-term decoding (`t2lm_jax.decode.MotionDecoder`): concat = one decode, streaming = full decode, independent /
+blend lengths and mixing, de-normalisation, one compilation per window."""
 
 import tracemalloc
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from t2lm_jax import T2LMError
-from t2lm_jax import sampling
-from t2lm_jax.models import VQVAE, QuantizerConfig, decoder_receptive_field, tiny_config
+from t2lm_jax import decode as decoding
+from t2lm_jax.decode import MotionDecoder, crossfade_weights, junction_frames
+from t2lm_jax.configs import vqvae as vqvae_configs
+from t2lm_jax.models import VQVAE, QuantizerConfig, VQVAEConfig, decoder_receptive_field
 
 FRAMES = 4  # frames per code step of the tiny config
 TOL = 1e-5
 
 
 @pytest.fixture(scope="module")
-def model():
+def vqvae_arrays():
     """Tiny VQ-VAE, random init; codebooks N(0, 1) and decoder weights x1.5 so outputs are far from constant."""
-    vqvae = VQVAE(tiny_config(), QuantizerConfig(num_books=2, codebook_size=16, code_dim=64))
+    vqvae = VQVAE(VQVAEConfig.from_mapping(vqvae_configs.get_config("tiny").model),
+                  QuantizerConfig(num_books=2, codebook_size=16, code_dim=64))
     params, extra = vqvae.init(jax.random.PRNGKey(0))
     params["codebooks"] = jax.random.normal(jax.random.PRNGKey(1), params["codebooks"].shape)
     params["decoder"] = jax.tree_util.tree_map(lambda leaf: 1.5 * leaf, params["decoder"])
     return vqvae, params, extra
+
+
+@pytest.fixture(scope="module")
+def model(vqvae_arrays):
+    """The decoder of `vqvae_arrays` with the identity normalisation (decode = the VQ-VAE's own output)."""
+    vqvae, params, extra = vqvae_arrays
+    return MotionDecoder.of(vqvae, params, extra, np.zeros(263, np.float32), np.ones(263, np.float32))
 
 
 def random_codes(length, seed):
@@ -30,8 +42,14 @@ def random_codes(length, seed):
 
 
 def full_decode(model, codes):
-    vqvae, params, extra = model
-    return np.asarray(vqvae.decode(params, extra, jnp.asarray(codes)[None])[0])
+    """The VQ-VAE's own one-shot decode of codes [T, K] (normalised features)."""
+    chex.assert_rank(codes, 2)
+    return np.asarray(decoding._decode_codes_impl(model.config, model.params, model.codebooks,
+                                                  jnp.asarray(codes)[None])[0])
+
+
+def decode(model, segments, method, blend_frames=8):
+    return model.decode(segments, method, blend_frames)
 
 
 def test_outputs_are_not_near_constant(model):
@@ -43,7 +61,7 @@ def test_outputs_are_not_near_constant(model):
 
 def test_concat_decode_equals_one_decode_of_the_concatenation(model):
     segments = [random_codes(n, seed) for seed, n in enumerate([5, 12, 3, 9])]
-    features, bounds = sampling.concat_decode(*model, segments)
+    features, bounds = decode(model, segments, "concat")
     expected = full_decode(model, np.concatenate(segments))
     np.testing.assert_allclose(features, expected, atol=TOL, rtol=0)
     assert bounds == [(0, 20), (20, 68), (68, 80), (80, 116)]
@@ -52,12 +70,12 @@ def test_concat_decode_equals_one_decode_of_the_concatenation(model):
 
 def test_independent_decode_lengths_boundaries_and_pieces(model):
     segments = [random_codes(n, 10 + seed) for seed, n in enumerate([6, 4, 11])]
-    features, bounds = sampling.independent_decode(*model, segments)
+    features, bounds = decode(model, segments, "independent")
     assert bounds == [(0, 24), (24, 40), (40, 84)] and features.shape == (84, 263)
     for (start, end), codes in zip(bounds, segments):
         np.testing.assert_allclose(features[start:end], full_decode(model, codes), atol=TOL, rtol=0)
     # Junctions differ from the concatenated decode (the decoder sees different context there).
-    concat, _ = sampling.concat_decode(*model, segments)
+    concat, _ = decode(model, segments, "concat")
     assert np.abs(concat[20:28] - features[20:28]).max() > 1e-3
 
 
@@ -76,7 +94,7 @@ def np_blend_reference(pieces, n):
 @pytest.mark.parametrize("n", [0, 1, 3, 6])
 def test_blend_decode_matches_numpy_reference(model, n):
     segments = [random_codes(k, 20 + seed) for seed, k in enumerate([4, 5, 3, 7])]
-    features, bounds = sampling.blend_decode(*model, segments, blend_frames=n)
+    features, bounds = decode(model, segments, "blend", n)
     pieces = [full_decode(model, codes) for codes in segments]
     lengths = [len(p) for p in pieces]
     assert features.shape[0] == sum(lengths) - n * (len(segments) - 1)
@@ -92,15 +110,15 @@ def test_blend_decode_matches_numpy_reference(model, n):
     # At a junction: a linear mix of tail and head.
     if n:
         (_, end0), (start1, _) = bounds[0], bounds[1]
-        w = sampling.crossfade_weights(n)[:, None]
+        w = crossfade_weights(n)[:, None]
         np.testing.assert_allclose(features[start1:end0], (1 - w) * pieces[0][-n:] + w * pieces[1][:n],
                                    atol=TOL, rtol=0)
 
 
 def test_blend_zero_equals_independent(model):
     segments = [random_codes(k, 30 + seed) for seed, k in enumerate([3, 6])]
-    blended, bounds_b = sampling.blend_decode(*model, segments, blend_frames=0)
-    independent, bounds_i = sampling.independent_decode(*model, segments)
+    blended, bounds_b = decode(model, segments, "blend", 0)
+    independent, bounds_i = decode(model, segments, "independent")
     np.testing.assert_array_equal(blended, independent)
     assert bounds_b == bounds_i
 
@@ -108,29 +126,29 @@ def test_blend_zero_equals_independent(model):
 def test_blend_and_input_errors(model):
     segments = [random_codes(k, 40 + seed) for seed, k in enumerate([4, 1, 4])]  # middle has 4 frames
     with pytest.raises(T2LMError, match="segment 1"):
-        sampling.blend_decode(*model, segments, blend_frames=3)
-    sampling.blend_decode(*model, segments, blend_frames=2)  # 2 x 2 <= 4 frames is fine
+        decode(model, segments, "blend", 3)
+    decode(model, segments, "blend", 2)  # 2 x 2 <= 4 frames is fine
     with pytest.raises(T2LMError):
-        sampling.blend_decode(*model, segments, blend_frames=-1)
+        decode(model, segments, "blend", -1)
     with pytest.raises(T2LMError):
-        sampling.concat_decode(*model, [])
+        decode(model, [], "concat")
     with pytest.raises(T2LMError):
-        sampling.concat_decode(*model, [np.zeros((3, 3), np.int32)])  # K = 3, model has 2 books
+        decode(model, [np.zeros((3, 3), np.int32)], "concat")  # K = 3, model has 2 books
     with pytest.raises(T2LMError):
-        sampling.concat_decode(*model, [np.full((3, 2), 16, np.int32)])  # code out of range
+        decode(model, [np.full((3, 2), 16, np.int32)], "concat")  # code out of range
     with pytest.raises(T2LMError):
-        list(sampling.streaming_decode(*model, random_codes(5, 0), chunk_codes=0))
+        list(model.stream(random_codes(5, 0), chunk_codes=0))
 
 
 # ----------------------------------------------------------------------------- streaming
 
 def stream(model, codes, chunk, stats=None):
-    chunks = list(sampling.streaming_decode(*model, codes, chunk_codes=chunk, stats=stats))
+    chunks = list(model.stream(codes, chunk_codes=chunk, stats=stats))
     return np.concatenate(chunks) if chunks else np.zeros((0, 263), np.float32), chunks
 
 
 def test_receptive_field_of_tiny_config():
-    assert decoder_receptive_field(tiny_config()) == 9
+    assert decoder_receptive_field(VQVAEConfig.from_mapping(vqvae_configs.get_config("tiny").model)) == 9
 
 
 @pytest.mark.parametrize("length,chunk", [
@@ -150,7 +168,8 @@ def test_streaming_array_equals_full_decode(model, length, chunk):
     expected = full_decode(model, codes)
     assert out.shape == expected.shape
     np.testing.assert_allclose(out, expected, atol=TOL, rtol=0)
-    radius = decoder_receptive_field(model[0].model)
+    radius = decoder_receptive_field(model.config)
+    assert model.receptive_field == radius
     assert stats["window_codes"] == chunk + 2 * radius and stats["codes"] == length
     # Chunk sizes: C + r codes first (if the stream is long enough), then C per window, the rest last.
     if length > chunk + 2 * radius:
@@ -172,7 +191,7 @@ def test_streaming_iterator_with_ragged_chunks_equals_full_decode(model):
             yield piece
 
     stats = {}
-    generator = sampling.streaming_decode(*model, lazy(), chunk_codes=12, stats=stats)
+    generator = model.stream(lazy(), chunk_codes=12, stats=stats)
     first = next(generator)
     assert sum(pulled) < len(codes)  # the iterator is consumed lazily
     out = np.concatenate([first] + list(generator))
@@ -186,31 +205,66 @@ def test_streaming_iterator_with_ragged_chunks_equals_full_decode(model):
 
 
 def test_streaming_padding_is_needed_for_exactness(model):
-    """Negative control: decoding the padded last window WITHOUT zeroing the padding is not exact, so the
+    """Negative control: decoding the padded last window WITHOUT the valid length is not exact, so the
     equality tests above do test the end-of-stream handling."""
-    vqvae, params, extra = model
     codes = random_codes(10, 5)
-    window = sampling.streaming_window_codes(vqvae, 16)
-    padded = np.concatenate([codes, np.zeros((window - 10, 2), np.int32)])[None]
-    decode = sampling._window_decoder(vqvae)
-    masked = np.asarray(decode(params, extra, jnp.asarray(padded), jnp.asarray(10, jnp.int32))[0, :40])
-    unmasked = np.asarray(decode(params, extra, jnp.asarray(padded), jnp.asarray(window, jnp.int32))[0, :40])
+    window = model.window_codes(16)
+    padded = jnp.asarray(np.concatenate([codes, np.zeros((window - 10, 2), np.int32)])[None])
+    args = (model.config, model.params, model.codebooks, padded)
+    masked = np.asarray(decoding._window_decode(*args, jnp.asarray(10, jnp.int32))[0, :40])
+    unmasked = np.asarray(decoding._window_decode(*args, jnp.asarray(window, jnp.int32))[0, :40])
     expected = full_decode(model, codes)
     np.testing.assert_allclose(masked, expected, atol=TOL, rtol=0)
     assert np.abs(unmasked - expected).max() > 1e-3
 
 
-def test_streaming_memory_is_flat_in_stream_length(model):
+def test_decode_and_stream_return_raw_features(vqvae_arrays):
+    """decode / stream de-normalise with the decoder's mean / std; decode_normalized does not."""
+    vqvae, params, extra = vqvae_arrays
+    rng = np.random.default_rng(11)
+    mean = rng.normal(size=263).astype(np.float32)
+    std = rng.uniform(0.5, 2.0, size=263).astype(np.float32)
+    decoder = MotionDecoder.of(vqvae, params, extra, mean, std)
+    segments = [random_codes(6, 1), random_codes(5, 2)]
+    normalized, spans = decoder.decode_normalized(segments, "concat")
+    raw, raw_spans = decoder.decode(segments, "concat")
+    assert raw.dtype == np.float32 and spans == raw_spans
+    np.testing.assert_allclose(raw, normalized * std + mean, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(normalized, full_decode(decoder, np.concatenate(segments)), atol=TOL, rtol=0)
+    streamed = np.concatenate(list(decoder.stream(np.concatenate(segments), chunk_codes=4)))
+    np.testing.assert_allclose(streamed, raw, atol=1e-4, rtol=0)
+    streamed_normalized = np.concatenate(list(decoder.stream(np.concatenate(segments), chunk_codes=4,
+                                                             normalized=True)))
+    np.testing.assert_allclose(streamed_normalized, normalized, atol=TOL, rtol=0)
+
+
+def test_ema_and_learned_codebooks_give_the_same_decoder(vqvae_arrays):
+    """Where the codebooks live (params, or the EMA state in extra) is settled when the decoder is built."""
+    vqvae, params, extra = vqvae_arrays
+    ema = VQVAE(vqvae.model, QuantizerConfig(num_books=2, codebook_size=16, code_dim=64, ema=True))
+    ema_params = {k: v for k, v in params.items() if k != "codebooks"}
+    ema_extra = {"quantizer": {"codebooks": params["codebooks"]}}
+    zeros, ones = np.zeros(263, np.float32), np.ones(263, np.float32)
+    learned = MotionDecoder.of(vqvae, params, extra, zeros, ones)
+    from_ema = MotionDecoder.of(ema, ema_params, ema_extra, zeros, ones)
+    segments = [random_codes(7, 3)]
+    np.testing.assert_array_equal(learned.decode(segments)[0], from_ema.decode(segments)[0])
+
+
+def test_streaming_memory_is_flat_in_stream_length(model, monkeypatch):
     """What this measures, for a 10x longer lazily generated stream with the output chunks dropped:
-    (1) the jitted window decode is traced (compiled) once, so every call runs the same executable on fixed
-    argument shapes [1, W, K] and its XLA temporaries do not depend on the stream length;
+    (1) the jitted window decode is traced (compiled) once (`chex.assert_max_traces` around the window
+    decode, re-jitted the way the module jits it), so every call runs the same executable on fixed argument
+    shapes [1, W, K] and its XLA temporaries do not depend on the stream length;
     (2) the bytes held by live JAX arrays (`jax.live_arrays()`, above those alive before: window
-    inputs/outputs still referenced), sampled at every yield, do not grow; (3) the generator's code buffer stays <= W + input
-    chunk; (4) the tracemalloc peak of host Python/numpy allocations (the code buffer, Python objects; the
-    yielded chunks are views of XLA buffers, which tracemalloc does not see) does not grow."""
-    vqvae = model[0]
+    inputs/outputs still referenced), sampled at every yield, do not grow; (3) the generator's code buffer
+    stays <= W + input chunk; (4) the tracemalloc peak of host Python/numpy allocations (the code buffer,
+    Python objects; the yielded chunks are views of XLA buffers, which tracemalloc does not see) does not
+    grow."""
     chunk, piece = 24, 16
-    window = sampling.streaming_window_codes(vqvae, chunk)
+    window = model.window_codes(chunk)
+    monkeypatch.setattr(decoding, "_window_decode",
+                        jax.jit(chex.assert_max_traces(decoding._decode_codes_impl, n=1), static_argnums=0))
 
     def lazy(num_pieces, seed):
         rng = np.random.default_rng(seed)
@@ -221,8 +275,7 @@ def test_streaming_memory_is_flat_in_stream_length(model):
         stats, frames, live_peak = {}, 0, 0
         baseline = sum(array.nbytes for array in jax.live_arrays())  # parameters and anything else alive
         tracemalloc.start()
-        for out in sampling.streaming_decode(*model, lazy(num_pieces, num_pieces), chunk_codes=chunk,
-                                             stats=stats):
+        for out in model.stream(lazy(num_pieces, num_pieces), chunk_codes=chunk, stats=stats, normalized=True):
             frames += len(out)
             live_peak = max(live_peak, sum(array.nbytes for array in jax.live_arrays()) - baseline)
         _, host_peak = tracemalloc.get_traced_memory()
@@ -230,12 +283,9 @@ def test_streaming_memory_is_flat_in_stream_length(model):
         return frames, live_peak, host_peak, stats
 
     consume(2)  # warm-up: compilation and first-call allocations
-    traces = sampling.streaming_trace_count(vqvae, window)
-    assert traces == 1
     short_frames, short_live, short_host, short_stats = consume(25)  # 400 codes
-    long_frames, long_live, long_host, long_stats = consume(250)     # 4000 codes
+    long_frames, long_live, long_host, long_stats = consume(250)     # 4000 codes (a second trace would raise)
     assert (short_frames, long_frames) == (FRAMES * 400, FRAMES * 4000)
-    assert sampling.streaming_trace_count(vqvae, window) == traces  # no recompilation
     assert long_stats["windows"] > 9 * short_stats["windows"]
     assert max(short_stats["max_buffer_codes"], long_stats["max_buffer_codes"]) <= window + piece
     one_window = window * FRAMES * 263 * 4  # bytes of one window's features
@@ -246,22 +296,28 @@ def test_streaming_memory_is_flat_in_stream_length(model):
           f"for {short_frames} / {long_frames} frames")
 
 
-def test_long_term_decode_dispatches_by_name_and_junctions_sit_between_segments(model):
-    from t2lm_jax.sampling import (blend_decode, concat_decode, independent_decode, junction_frames,
-                                   long_term_decode)
+def test_trace_counting_catches_a_second_compilation(model, monkeypatch):
+    """Negative control for the test above: a new window size is a second trace, which the counter refuses."""
+    monkeypatch.setattr(decoding, "_window_decode",
+                        jax.jit(chex.assert_max_traces(decoding._decode_codes_impl, n=1), static_argnums=0))
+    list(model.stream(random_codes(80, 1), chunk_codes=8))
+    with pytest.raises(AssertionError):
+        list(model.stream(random_codes(80, 1), chunk_codes=12))
 
-    vqvae, params, extra = model
+
+def test_decoders_come_from_one_table_and_junctions_sit_between_segments(model):
+    assert decoding.LONG_TERM_METHODS == ("concat", "independent", "blend", "transition")
+    assert tuple(decoding.DECODERS) == decoding.LONG_TERM_METHODS
     segments = [random_codes(5, 1), random_codes(3, 2), random_codes(7, 3)]
-    for method, direct in [("concat", concat_decode(vqvae, params, extra, segments)),
-                           ("independent", independent_decode(vqvae, params, extra, segments)),
-                           ("blend", blend_decode(vqvae, params, extra, segments, blend_frames=6))]:
-        features, spans = long_term_decode(vqvae, params, extra, segments, method, blend_frames=6)
-        np.testing.assert_array_equal(features, direct[0])
-        assert spans == direct[1]
+    concat, concat_spans = model.decode(segments, "concat")
+    np.testing.assert_allclose(concat, full_decode(model, np.concatenate(segments)), atol=TOL, rtol=0)
+    assert concat_spans == [(0, 20), (20, 32), (32, 60)]
+    blend, blend_spans = model.decode(segments, "blend", blend_frames=6)
+    assert blend.shape[0] == 60 - 2 * 6 and blend_spans == [(0, 20), (14, 26), (20, 48)]
     assert junction_frames([(0, 20), (20, 32), (32, 60)]) == [20, 32]  # tiling: first frame of the next
     assert junction_frames([(0, 20), (14, 26), (20, 48)]) == [17, 23]  # blend overlaps: their middle
     assert junction_frames([(0, 20), (28, 40), (48, 76)]) == [24, 44]  # transition gaps: their middle
     with pytest.raises(T2LMError, match="transition latents"):
-        long_term_decode(vqvae, params, extra, segments, "transition")
+        model.decode(segments, "transition")
     with pytest.raises(T2LMError, match="must be one of"):
-        long_term_decode(vqvae, params, extra, segments, "morph")
+        model.decode(segments, "morph")
