@@ -11,6 +11,8 @@ import pytest
 from scipy.special import erf
 
 from t2lm_jax import T2LMError
+from t2lm_jax.configs import t2m as t2m_configs
+from t2lm_jax.models.text2code import stack_config
 from t2lm_jax.models.transformer import (
     MultiHeadAttention,
     Transformer,
@@ -19,12 +21,19 @@ from t2lm_jax.models.transformer import (
     count_params,
     decode_step,
     init_cache,
-    paper_transformer_config,
     prefill,
-    tiny_transformer_config,
 )
 
 TOL = 1e-5
+
+
+def tiny_config(causal: bool = True, **fields) -> TransformerConfig:
+    """A stack of the tiny text-to-code config (`t2m_configs.get_config("tiny").model`: width 32, 4 heads, inner
+    64), the section's `fields` overridden; 2 layers (the KV cache is per layer, the config's stacks have 1) and
+    32 positions."""
+    section = t2m_configs.get_config("tiny").model
+    section.update(fields)
+    return stack_config(section, num_layers=2, causal=causal, max_len=32)
 
 
 def _max_diff(a, b):
@@ -51,7 +60,7 @@ def _init_params(cfg):
 
 def _model_and_params(seed=0, **overrides):
     """Tiny config (dropout 0), its module and random N(0, 0.3) parameters drawn from `seed`."""
-    cfg = tiny_transformer_config(dropout=0.0, **overrides)
+    cfg = tiny_config(dropout=0.0, **overrides)
     return cfg, Transformer(cfg), _scramble(_init_params(cfg), seed + 100)
 
 
@@ -157,7 +166,7 @@ def np_transformer(x, params, num_layers, key_mask, causal):
 
 @pytest.mark.parametrize("causal", [True, False])
 def test_attention_matches_numpy(causal):
-    cfg = tiny_transformer_config(dropout=0.0, causal=causal)
+    cfg = tiny_config(dropout=0.0, causal=causal)
     attn = MultiHeadAttention(cfg)
     x = _inputs(1, 3, 6, cfg.width)
     key_mask = _length_mask([6, 4, 1], 6)  # right padding: every query row keeps key 0
@@ -169,7 +178,7 @@ def test_attention_matches_numpy(causal):
 
 
 def test_attention_fully_masked_rows_are_zero():
-    cfg = tiny_transformer_config(dropout=0.0)
+    cfg = tiny_config(dropout=0.0)
     attn = MultiHeadAttention(cfg)
     x = _inputs(4, 2, 5, cfg.width)
     params = attn.init(jax.random.PRNGKey(0), x)["params"]
@@ -364,14 +373,14 @@ def test_jit_matches_eager():
 
 
 def test_dropout_only_when_not_deterministic():
-    cfg = tiny_transformer_config(dropout=0.3)
+    cfg = tiny_config(dropout=0.3)
     model = Transformer(cfg)
     x = _inputs(31, 3, 8, cfg.width)
     mask = jnp.ones((3, 8), bool)
-    params = {"params": _scramble(_init_params(tiny_transformer_config(dropout=0.0)), 33)}
+    params = {"params": _scramble(_init_params(tiny_config(dropout=0.0)), 33)}
     apply = jax.jit(lambda p, x, rng, deterministic: model.apply(p, x, mask, deterministic, rngs={"dropout": rng}),
                     static_argnames="deterministic")
-    det = _forward(Transformer(tiny_transformer_config(dropout=0.0)), params["params"], x)
+    det = _forward(Transformer(tiny_config(dropout=0.0)), params["params"], x)
     det1 = apply(params, x, jax.random.PRNGKey(1), deterministic=True)
     det2 = apply(params, x, jax.random.PRNGKey(2), deterministic=True)
     assert _max_diff(det, det1) < TOL and _max_diff(det1, det2) == 0.0
@@ -381,13 +390,14 @@ def test_dropout_only_when_not_deterministic():
     assert _max_diff(drop1, drop1b) == 0.0
     assert _max_diff(drop1, det) > 1e-3 and _max_diff(drop1, drop2) > 1e-3
     # Rate 0: stochastic mode equals deterministic mode.
-    plain = Transformer(tiny_transformer_config(dropout=0.0))
+    plain = Transformer(tiny_config(dropout=0.0))
     stochastic = plain.apply(params, x, mask, False, rngs={"dropout": jax.random.PRNGKey(3)})
     assert _max_diff(stochastic, det) < TOL
 
 
 def test_paper_config_parameter_count():
-    cfg = paper_transformer_config()
+    paper = t2m_configs.get_config("paper").model
+    cfg = stack_config(paper, num_layers=paper.h2_layers, causal=True, max_len=49)
     assert (cfg.num_layers, cfg.num_heads, cfg.mlp_dim, cfg.width) == (3, 16, 2048, 512)
     shapes = jax.eval_shape(lambda: Transformer(cfg).init(jax.random.PRNGKey(0), jnp.zeros((1, 4, 512))))
     c, m = 512, 2048
@@ -396,7 +406,7 @@ def test_paper_config_parameter_count():
 
 
 def test_init_cache_layout():
-    cfg = tiny_transformer_config()
+    cfg = tiny_config()
     cache = init_cache(cfg, 5)
     assert cache["k"].shape == cache["v"].shape == (2, 5, 4, 32, 8)
     assert cache["mask"].shape == (5, 32) and cache["mask"].dtype == jnp.bool_ and not cache["mask"].any()

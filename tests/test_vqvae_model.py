@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from t2lm_jax import T2LMError
+from t2lm_jax.configs import vqvae as vqvae_configs
 from t2lm_jax.models import (
     Conv1D,
     Decoder,
@@ -16,10 +17,15 @@ from t2lm_jax.models import (
     VQVAEConfig,
     decoder_code_dependency,
     decoder_receptive_field,
-    paper_config,
-    tiny_config,
     upsample_nearest,
 )
+
+
+def model_config(arg: str = "tiny", **fields) -> VQVAEConfig:
+    """The VQVAEConfig of `vqvae_configs.get_config(arg).model`, the section's `fields` overridden."""
+    section = vqvae_configs.get_config(arg).model
+    section.update(fields)
+    return VQVAEConfig.from_mapping(section)
 
 
 # ----------------------------------------------------------------------------- numpy references
@@ -135,7 +141,7 @@ def test_torch_like_init_bounds():
 
 @pytest.fixture(scope="module")
 def paper_models():
-    cfg = paper_config()
+    cfg = model_config("paper")
     features = jnp.zeros((1, 16, cfg.input_dim))
     enc = Encoder(cfg)
     dec = Decoder(cfg)
@@ -146,7 +152,7 @@ def paper_models():
 
 @pytest.fixture(scope="module")
 def tiny_models():
-    cfg = tiny_config()
+    cfg = model_config("tiny")
     enc, dec = Encoder(cfg), Decoder(cfg)
     enc_params = enc.init(jax.random.PRNGKey(0), jnp.zeros((1, 16, cfg.input_dim)))
     dec_params = dec.init(jax.random.PRNGKey(1), jnp.zeros((1, 4, cfg.code_dim)))
@@ -154,12 +160,14 @@ def tiny_models():
 
 
 def test_configs():
-    paper = paper_config()
+    paper = model_config("paper")
+    assert paper == VQVAEConfig()  # the dataclass defaults are the paper's shape
     assert (paper.input_dim, paper.width, paper.code_dim, paper.depth, paper.dilation_growth,
             paper.down_levels, paper.activation) == (263, 512, 512, 3, 3, 2, "relu")
     assert paper.dilations == (9, 3, 1)
     assert paper.frames_per_code == 4
-    tiny = tiny_config()
+    tiny = model_config("tiny")
+    assert (tiny.width, tiny.code_dim, tiny.depth) == (64, 64, 2)
     assert tiny.dilations == (3, 1) and tiny.frames_per_code == 4
     assert VQVAEConfig.from_mapping(dataclasses.asdict(tiny)) == tiny
     with pytest.raises(T2LMError, match="widht"):
@@ -231,20 +239,20 @@ def test_gradients_flow(tiny_models):
 # ----------------------------------------------------------------------------- receptive field
 
 def test_receptive_field_values():
-    assert decoder_receptive_field(paper_config()) == 22
-    assert decoder_receptive_field(tiny_config()) == 9
+    assert decoder_receptive_field(model_config("paper")) == 22
+    assert decoder_receptive_field(model_config("tiny")) == 9
     # One level: head convs + up conv reach frames f-3..f+3 = codes -2..+1 (frame 0) / -1..+2 (frame 1);
     # ResStack (3, 1) adds 4, conv_in adds 1.
-    assert decoder_receptive_field(tiny_config(down_levels=1)) == 7
-    assert decoder_receptive_field(tiny_config(depth=3)) == 22  # paper structure at tiny width
+    assert decoder_receptive_field(model_config(down_levels=1)) == 7
+    assert decoder_receptive_field(model_config(depth=3)) == 22  # paper structure at tiny width
 
 
 IMPULSE_CONFIGS = {
-    "paper": paper_config(),
-    "tiny": tiny_config(),
-    "tiny_1_level": tiny_config(down_levels=1),
-    "tiny_3_levels": tiny_config(down_levels=3),
-    "tiny_depth_3": tiny_config(depth=3),
+    "paper": model_config("paper"),
+    "tiny": model_config("tiny"),
+    "tiny_1_level": model_config(down_levels=1),
+    "tiny_3_levels": model_config(down_levels=3),
+    "tiny_depth_3": model_config(depth=3),
 }
 
 

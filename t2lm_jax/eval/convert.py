@@ -286,7 +286,7 @@ def load_flax_evaluator(path: Path | str) -> tuple[EvaluatorConfig, dict]:
         if not required.is_file():
             raise T2LMError(f"evaluator folder {folder}: missing {required.name} ({required})")
     config_dict = read_json(config_path, "evaluator config")
-    config = EvaluatorConfig.from_dict(config_dict, what=f"evaluator config {config_path}")
+    config = EvaluatorConfig.from_dict(config_dict, what=f"evaluator {config_path}")
     try:
         tensors = load_file(str(weights_path))
     except (SafetensorError, OSError) as error:

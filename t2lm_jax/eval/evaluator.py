@@ -40,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.configs import config_from_mapping
 
 FOOT_CONTACT_CHANNELS = 4  # the last 4 feature channels (foot contacts) are not shown to the evaluator
 DOWNSAMPLING = 4  # two stride-2 convolutions: one movement step per 4 frames
@@ -101,13 +102,10 @@ class EvaluatorConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, mapping: Mapping[str, Any], what: str = "evaluator config") -> "EvaluatorConfig":
-        """A config from a plain mapping; unknown keys raise T2LMError naming `what`."""
-        known = {field.name for field in dataclasses.fields(cls)}
-        unknown = sorted(set(mapping) - known)
-        if unknown:
-            raise T2LMError(f"{what}: unknown field(s) {unknown}; known fields are {sorted(known)}")
-        return cls(**dict(mapping))
+    def from_dict(cls, mapping: Mapping[str, Any], what: str = "evaluator") -> "EvaluatorConfig":
+        """A config from a plain mapping (`models.configs.config_from_mapping`); unknown keys raise T2LMError
+        naming `what`."""
+        return config_from_mapping(cls, mapping, what)
 
 
 def _gru_uniform(hidden_size: int):

@@ -10,8 +10,6 @@ from t2lm_jax.models.vqvae import (
     VQVAEConfig,
     decoder_code_dependency,
     decoder_receptive_field,
-    paper_config,
-    tiny_config,
     upsample_nearest,
 )
 
@@ -26,11 +24,11 @@ from t2lm_jax.models.text2code import (
     h2_step,
     init_h2_cache,
     init_text2code,
-    paper_text2code_config,
     shift_codes,
+    stack_config,
     step_mask,
+    text2code_config,
     text2code_loss,
-    tiny_text2code_config,
 )
 from t2lm_jax.models.transformer import (
     MultiHeadAttention,
@@ -41,18 +39,15 @@ from t2lm_jax.models.transformer import (
     causal_mask,
     decode_step,
     init_cache,
-    paper_transformer_config,
     prefill,
-    tiny_transformer_config,
 )
 
 __all__ = [
     "Text2Code", "Text2CodeConfig", "condition", "corrupt_codes", "h2_prefill", "h2_step", "init_h2_cache",
-    "init_text2code", "paper_text2code_config", "shift_codes", "step_mask", "text2code_loss",
-    "tiny_text2code_config",
+    "init_text2code", "shift_codes", "stack_config", "step_mask", "text2code_config", "text2code_loss",
     "MultiHeadAttention", "Transformer", "TransformerBlock", "TransformerConfig", "attention_mask", "causal_mask",
-    "decode_step", "init_cache", "paper_transformer_config", "prefill", "tiny_transformer_config",
+    "decode_step", "init_cache", "prefill",
     "QuantizerConfig", "QuantizerOutput", "quantize",
     "VQVAE", "Conv1D", "Decoder", "Encoder", "ResBlock", "ResStack", "VQVAEConfig", "decoder_code_dependency",
-    "decoder_receptive_field", "paper_config", "tiny_config", "upsample_nearest",
+    "decoder_receptive_field", "upsample_nearest",
 ]

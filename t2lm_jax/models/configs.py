@@ -18,3 +18,18 @@ def fields_from_mapping(cls, mapping: Mapping[str, Any], what: str) -> dict:
     if unknown:
         raise T2LMError(f"{what} config: unknown field(s) {unknown}; known fields are {sorted(known)}")
     return mapping
+
+
+def config_from_mapping(cls, mapping: Mapping[str, Any], what: str, *, exclude=(), **derived):
+    """The config dataclass `cls` of a config section: the entries of `mapping` (a dict or ConfigDict: a
+    section of a config file, of a saved run's config.json) but its `exclude` keys (read by something else),
+    and the fields `derived` from elsewhere (the data, the text backbone, another stage). The one way configs
+    from files and flags become model configs: checked by `fields_from_mapping`, a bad or unknown key is a
+    T2LMError naming `what`, and so is a derived field that the section gives too."""
+    if hasattr(mapping, "to_dict"):
+        mapping = mapping.to_dict()
+    values = {key: value for key, value in dict(mapping).items() if key not in exclude}
+    given_twice = sorted(set(values) & set(derived))
+    if given_twice:
+        raise T2LMError(f"{what} config: {given_twice} come from elsewhere and cannot be set in the config")
+    return cls(**fields_from_mapping(cls, {**values, **derived}, what))

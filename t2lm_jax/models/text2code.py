@@ -41,14 +41,12 @@ import jax.numpy as jnp
 import optax
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.models.configs import fields_from_mapping
+from t2lm_jax.models.configs import config_from_mapping, fields_from_mapping
 from t2lm_jax.models.transformer import (
     Cache,
     Transformer,
     TransformerConfig,
     init_cache,
-    paper_transformer_config,
-    tiny_transformer_config,
 )
 from t2lm_jax.text.features import TextFeatures
 
@@ -56,8 +54,8 @@ __all__ = [
     "Text2Code",
     "Text2CodeConfig",
     "TextFeatures",
-    "paper_text2code_config",
-    "tiny_text2code_config",
+    "stack_config",
+    "text2code_config",
     "init_text2code",
     "as_text_features",
     "dummy_text",
@@ -147,24 +145,36 @@ class Text2CodeConfig:
         return cls(**mapping)
 
 
-def paper_text2code_config(**overrides) -> Text2CodeConfig:
-    """The paper's text encoder: width 512, H1 and H2 of 3 layers, 16 heads, inner 2048; K=2, C=256,
-    max_code_len 49 (196 frames / 4), MiniLM text_dim 384, dropout 0.1."""
-    base = Text2CodeConfig(
-        text_dim=384, width=512, num_books=2, codebook_size=256, max_code_len=49,
-        h1=paper_transformer_config(causal=False, max_len=51),
-        h2=paper_transformer_config(causal=True, max_len=49), dropout=0.1)
-    return dataclasses.replace(base, **overrides)
+# Keys of a text-to-code config's `model` section (t2lm_jax/configs/t2m.py) that are no TransformerConfig
+# fields: the depth of each stack and the dropout rate on their input sequences.
+_NOT_STACK_FIELDS = ("h1_layers", "h2_layers", "input_dropout")
 
 
-def tiny_text2code_config(**overrides) -> Text2CodeConfig:
-    """A small variant for tests and smoke runs: text_dim 24, width 32, 2-layer 4-head stacks (inner 64), K=2,
-    C=16, max_code_len 12, dropout 0.1."""
-    base = Text2CodeConfig(
-        text_dim=24, width=32, num_books=2, codebook_size=16, max_code_len=12,
-        h1=tiny_transformer_config(causal=False, max_len=14),
-        h2=tiny_transformer_config(causal=True, max_len=12), dropout=0.1)
-    return dataclasses.replace(base, **overrides)
+def stack_config(section: Mapping[str, Any], *, num_layers: int, causal: bool, max_len: int) -> TransformerConfig:
+    """H1's or H2's TransformerConfig of a text-to-code `model` section (t2lm_jax/configs/t2m.py): its width,
+    num_heads, mlp_dim and dropout, with `num_layers` blocks, `causal` and `max_len` positions."""
+    return config_from_mapping(TransformerConfig, section, "text2code stack", exclude=_NOT_STACK_FIELDS,
+                               num_layers=num_layers, causal=causal, max_len=max_len)
+
+
+def text2code_config(section: Mapping[str, Any], *, text_dim: int, num_books: int, codebook_size: int,
+                     max_code_len: int, text_tokens: int = 0, token_dim: int = 0) -> Text2CodeConfig:
+    """The Text2CodeConfig of a text-to-code config's `model` section (t2lm_jax/configs/t2m.py: width; h1_layers,
+    h2_layers, num_heads, mlp_dim and dropout of the stacks; input_dropout of their input sequences).
+
+    The other fields come from elsewhere: text_dim (token_dim of its text_tokens token states) from the text
+    backbone, num_books and codebook_size from the VQ-VAE, max_code_len from the longest training window. H1
+    holds text_tokens + 2 + max_code_len positions, H2 max_code_len.
+    """
+    if hasattr(section, "to_dict"):
+        section = section.to_dict()
+    h1 = stack_config(section, num_layers=section["h1_layers"], causal=False,
+                      max_len=text_tokens + 2 + max_code_len)
+    h2 = stack_config(section, num_layers=section["h2_layers"], causal=True, max_len=max_code_len)
+    return config_from_mapping(
+        Text2CodeConfig, {"width": section["width"], "dropout": section["input_dropout"]}, "text2code",
+        text_dim=int(text_dim), num_books=num_books, codebook_size=codebook_size, max_code_len=max_code_len,
+        h1=h1, h2=h2, text_tokens=text_tokens, token_dim=int(token_dim) if text_tokens else 0)
 
 
 # ----------------------------------------------------------------------------- helpers

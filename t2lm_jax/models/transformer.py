@@ -94,17 +94,6 @@ class TransformerConfig:
         return cls(**fields_from_mapping(cls, mapping, "Transformer"))
 
 
-def paper_transformer_config(**overrides) -> TransformerConfig:
-    """The paper's text-encoder stack: 3 layers, 16 heads, inner 2048, width 512."""
-    return dataclasses.replace(TransformerConfig(), **overrides)
-
-
-def tiny_transformer_config(**overrides) -> TransformerConfig:
-    """A small variant for tests and smoke runs: width 32, 2 layers, 4 heads, inner 64, max_len 32."""
-    base = TransformerConfig(width=32, num_layers=2, num_heads=4, mlp_dim=64, max_len=32)
-    return dataclasses.replace(base, **overrides)
-
-
 # ----------------------------------------------------------------------------- masks and cache
 
 def causal_mask(length: int) -> jax.Array:

@@ -80,6 +80,7 @@ from t2lm_jax.eval.static_vectors import (
 )
 from t2lm_jax.eval.word_vectors import WordVectorizer
 from t2lm_jax.files import staged_folder
+from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.train.loop import LoopConfig, run_training
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import create_train_state, make_update_fn, optimizer_from_config
@@ -138,14 +139,12 @@ class MovementConvDecoder(nn.Module):
 
 
 def evaluator_config_from(config, dim_pose: int, dim_word: int) -> EvaluatorConfig:
-    """The EvaluatorConfig of `config.model` / `config.words`; dim_pose follows the data, dim_word the vectors."""
-    model = config.model
+    """The EvaluatorConfig of `config.model` (but the decomposition decoder's width) and
+    `config.words.max_text_len`; dim_pose follows the data, dim_word the vectors."""
     try:
-        return EvaluatorConfig(dim_pose=int(dim_pose), dim_movement_enc_hidden=model.dim_movement_enc_hidden,
-                               dim_movement_latent=model.dim_movement_latent,
-                               dim_motion_hidden=model.dim_motion_hidden, dim_coemb_hidden=model.dim_coemb_hidden,
-                               dim_text_hidden=model.dim_text_hidden, dim_word=int(dim_word),
-                               unit_length=model.unit_length, max_text_len=config.words.max_text_len)
+        return config_from_mapping(EvaluatorConfig, config.model, "evaluator", exclude=("dim_movement_dec_hidden",),
+                                   dim_pose=int(dim_pose), dim_word=int(dim_word),
+                                   max_text_len=config.words.max_text_len)
     except T2LMError as error:
         raise T2LMError(f"--config.model: {error}") from None
 

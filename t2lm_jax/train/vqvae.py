@@ -27,6 +27,7 @@ from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models import quantizer as q
 from t2lm_jax.models import transition as transition_lib
+from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
 from t2lm_jax.models.vqvae_loss import reconstruction_loss
 from t2lm_jax.train.loop import LoopConfig, run_training
@@ -55,14 +56,7 @@ def transition_settings(config) -> tuple[int, float]:
 def build_vqvae(config) -> VQVAE:
     """The model described by `config.model`, `config.quantizer` and `config.transition.num_latents`."""
     model = VQVAEConfig.from_mapping(dict(config.model))
-    quantizer = q.QuantizerConfig(
-        num_books=config.quantizer.num_books,
-        codebook_size=config.quantizer.codebook_size,
-        code_dim=config.model.code_dim,
-        beta=config.quantizer.beta,
-        ema=config.quantizer.ema,
-        ema_decay=config.quantizer.ema_decay,
-    )
+    quantizer = config_from_mapping(q.QuantizerConfig, config.quantizer, "quantizer", code_dim=config.model.code_dim)
     return VQVAE(model, quantizer, transition_latents=transition_settings(config)[0])
 
 
