@@ -9,6 +9,7 @@ import pytest
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models import quantizer as vq
+from t2lm_jax.models.configs import fields_from_mapping
 
 ATOL = 1e-5  # float32 arithmetic on unit-scale values
 
@@ -111,10 +112,21 @@ def random_setup(seed, lead=(3, 7), num_books=2, size=16, dim=8):
 def test_config_validates():
     assert vq.QuantizerConfig().chunk_dim == 256  # paper K=2, d=512
     assert vq.QuantizerConfig(num_books=1, codebook_size=512, code_dim=512).chunk_dim == 512  # T2M-GPT
-    with pytest.raises(T2LMError, match="code_dim=10.*num_books=3"):
+    # built in code, a bad value is a programmer error; read from a user (config, model.json), a T2LMError
+    with pytest.raises(AssertionError, match="code_dim=10.*num_books=3"):
         vq.QuantizerConfig(num_books=3, code_dim=10)
-    with pytest.raises(T2LMError, match="ema_decay"):
+    with pytest.raises(AssertionError, match="ema_decay"):
         vq.QuantizerConfig(ema_decay=1.0)
+    with pytest.raises(T2LMError, match="quantizer config: code_dim=10 is not divisible by num_books=3"):
+        fields_from_mapping(vq.QuantizerConfig, {"num_books": 3, "code_dim": 10}, "quantizer")
+    for bad, message in [({"num_books": 0}, "num_books must be >= 1, got 0"),
+                         ({"codebook_size": 0}, "codebook_size must be >= 1, got 0"),
+                         ({"ema_decay": 1.0}, r"ema_decay must be in \[0, 1\), got 1.0"),
+                         ({"eps": 0.0}, "eps > 0"), ({"beta": -1.0}, "beta=-1.0")]:
+        with pytest.raises(T2LMError, match=message):
+            fields_from_mapping(vq.QuantizerConfig, bad, "quantizer")
+    assert fields_from_mapping(vq.QuantizerConfig, {"num_books": 4, "code_dim": 8}, "quantizer") == {
+        "num_books": 4, "code_dim": 8}
     hash(vq.QuantizerConfig())  # usable as a jit static argument
 
 
@@ -378,7 +390,7 @@ def test_ema_mask_equals_valid_subset():
 
 def test_ema_update_requires_ema_config():
     z, config, state = ema_setup(13)
-    with pytest.raises(T2LMError, match="ema=True"):
+    with pytest.raises(AssertionError, match="ema=True"):
         ema_update(state, jnp.asarray(z), jnp.zeros((4, 6, 2), jnp.int32),
                       vq.QuantizerConfig(num_books=2, codebook_size=8, code_dim=8), jax.random.PRNGKey(0))
 

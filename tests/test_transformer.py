@@ -355,9 +355,9 @@ def test_bidirectional_padded_rows_equal_rows_alone():
 def test_bidirectional_config_has_no_cached_decoding():
     cfg, model, params = _model_and_params(seed=27, causal=False)
     x = _inputs(28, 1, 3, cfg.width)
-    with pytest.raises(T2LMError, match="causal"):
+    with pytest.raises(AssertionError, match="causal"):
         prefill(model, params, x)
-    with pytest.raises(T2LMError, match="causal"):
+    with pytest.raises(AssertionError, match="causal"):
         decode_step(model, params, x[:, 0], init_cache(cfg, 1), 0)
 
 
@@ -414,12 +414,20 @@ def test_init_cache_layout():
 
 
 def test_config_errors():
-    with pytest.raises(T2LMError, match="divisible"):
+    with pytest.raises(AssertionError, match="divisible"):  # built in code: a programmer error
         TransformerConfig(width=30, num_heads=4)
-    with pytest.raises(T2LMError, match="dropout"):
+    with pytest.raises(AssertionError, match="dropout"):
         TransformerConfig(dropout=1.0)
+    for bad, message in [({"width": 30, "num_heads": 4}, "Transformer config: width 30 is not divisible by "
+                                                         "num_heads 4"),
+                         ({"dropout": 1.0}, r"dropout must be in \[0, 1\), got 1.0"),
+                         ({"num_layers": 0}, "num_layers must be a positive integer, got 0"),
+                         ({"causal": 1}, "causal must be a bool, got 1"),
+                         ({"dtype": "int8"}, "dtype must be one of .*, got 'int8'")]:
+        with pytest.raises(T2LMError, match=message):  # read from a user (config, model.json)
+            TransformerConfig.from_mapping(bad)
     with pytest.raises(T2LMError, match="unknown"):
         TransformerConfig.from_mapping({"width": 64, "heads": 4})
     cfg, model, params = _model_and_params(seed=32)
-    with pytest.raises(T2LMError, match="exceeds"):
+    with pytest.raises(AssertionError, match="exceeds"):
         prefill(model, params, _inputs(0, 1, 5, cfg.width), max_len=4)

@@ -6,12 +6,16 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import ml_collections
 import numpy as np
 import pytest
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.quantizer import QuantizerConfig
+from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
 from t2lm_jax.models.vqvae_loss import reconstruction_loss
 from t2lm_jax.motion.representation import FeatureLayout, features_to_joints
+from t2lm_jax.train.vqvae import make_loss_fn
 
 D = 263
 LAYOUT = FeatureLayout(22)
@@ -129,14 +133,23 @@ def test_jit_and_gradient(case):
 
 def test_bad_arguments(case):
     pred, target, mean, std, _ = case
-    with pytest.raises(T2LMError):
+    with pytest.raises(ValueError, match="loss kind"):
         reconstruction_loss(pred, target, mean, std, kind="l2")
-    with pytest.raises(T2LMError):
+    with pytest.raises(ValueError, match="velocity_source"):
         reconstruction_loss(pred, target, mean, std, velocity_source="speed")
-    with pytest.raises(T2LMError):
+    with pytest.raises(ValueError, match="unknown loss weights"):
         reconstruction_loss(pred, target, mean, std, weights={"joint": 1.0})
-    with pytest.raises(T2LMError):
+    with pytest.raises(AssertionError):  # 100 channels are not the features of 22 joints
         reconstruction_loss(pred[..., :100], target[..., :100], mean[:100], std[:100])
+
+
+def test_loss_kind_flag_is_checked_when_the_stage_is_set_up(case):
+    _, _, mean, std, _ = case
+    config = ml_collections.ConfigDict({"loss": {"kind": "l2", "features": 1.0, "joints": 1.0, "velocity": 0.5},
+                                        "transition": {"num_latents": 0, "prob": 0.5}})
+    vqvae = VQVAE(VQVAEConfig(width=16, code_dim=16, depth=1), QuantizerConfig(code_dim=16))
+    with pytest.raises(T2LMError, match="--config.loss.kind must be one of l1, smooth_l1, got 'l2'"):
+        make_loss_fn(vqvae, mean, std, config)
 
 
 def _np_root_path(features):

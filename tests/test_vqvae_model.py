@@ -172,10 +172,16 @@ def test_configs():
     assert VQVAEConfig.from_mapping(dataclasses.asdict(tiny)) == tiny
     with pytest.raises(T2LMError, match="widht"):
         VQVAEConfig.from_mapping({"widht": 3})
-    with pytest.raises(T2LMError, match="activation"):
+    with pytest.raises(AssertionError, match="activation"):  # built in code: a programmer error
         VQVAEConfig(activation="tanh")
-    with pytest.raises(T2LMError, match="width"):
+    with pytest.raises(AssertionError, match="width"):
         VQVAEConfig(width=0)
+    for bad, message in [({"activation": "tanh"}, "VQ-VAE config: activation must be one of .*, got 'tanh'"),
+                         ({"width": 0}, "width must be a positive integer, got 0"),
+                         ({"down_levels": 1.5}, "down_levels must be a positive integer, got 1.5"),
+                         ({"dtype": "int8"}, "dtype must be one of .*, got 'int8'")]:
+        with pytest.raises(T2LMError, match=message):  # read from a user (config, model.json)
+            VQVAEConfig.from_mapping(bad)
 
 
 @pytest.mark.parametrize("which", ["paper", "tiny"])
@@ -192,9 +198,9 @@ def test_shapes(which, frames, paper_models, tiny_models):
 
 def test_frames_not_multiple_of_four(tiny_models):
     cfg, enc, _, enc_params, _ = tiny_models
-    with pytest.raises(T2LMError, match="T=42"):
+    with pytest.raises(AssertionError, match="T=42"):
         enc.apply(enc_params, jnp.zeros((1, 42, cfg.input_dim)))
-    with pytest.raises(T2LMError, match="multiple of 4"):
+    with pytest.raises(AssertionError, match="multiple of 4"):
         jax.jit(enc.apply)(enc_params, jnp.zeros((1, 6, cfg.input_dim)))
 
 

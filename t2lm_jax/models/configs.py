@@ -6,17 +6,28 @@ import dataclasses
 from typing import Any, Mapping
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.config_rules import config_problem
 
 
 def fields_from_mapping(cls, mapping: Mapping[str, Any], what: str) -> dict:
-    """The fields of dataclass `cls` given by `mapping` (a dict or ConfigDict); unknown keys are an error."""
+    """The fields of dataclass `cls` given by `mapping` (a dict or ConfigDict); unknown keys and values that
+    break the rules of `cls` (`config_rules`) are an error naming them. A field whose default is a config
+    (text2code's h1, h2) may be given as a mapping; it is built the same way."""
     if hasattr(mapping, "to_dict"):
         mapping = mapping.to_dict()
     mapping = dict(mapping)
     known = {field.name for field in dataclasses.fields(cls)}
     unknown = sorted(set(mapping) - known)
-    if unknown:
-        raise T2LMError(f"{what} config: unknown field(s) {unknown}; known fields are {sorted(known)}")
+    for field in dataclasses.fields(cls):
+        value = mapping.get(field.name)
+        if not unknown and dataclasses.is_dataclass(field.default) and (isinstance(value, Mapping)
+                                                                         or hasattr(value, "to_dict")):
+            nested = type(field.default)
+            mapping[field.name] = nested(**fields_from_mapping(nested, value, f"{what} {field.name}"))
+    problem = (f"unknown field(s) {unknown}; known fields are {sorted(known)}" if unknown
+               else config_problem(cls, mapping))
+    if problem:
+        raise T2LMError(f"{what} config: {problem}")
     return mapping
 
 

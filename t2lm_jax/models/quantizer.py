@@ -22,7 +22,7 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.config_rules import assert_valid
 
 __all__ = [
     "QuantizerConfig",
@@ -70,22 +70,8 @@ class QuantizerConfig:
     init_from_batch: bool = True
     eps: float = 1e-5
 
-    def __post_init__(self):
-        if self.num_books < 1:
-            raise T2LMError(f"quantizer num_books must be >= 1, got {self.num_books}")
-        if self.codebook_size < 1:
-            raise T2LMError(f"quantizer codebook_size must be >= 1, got {self.codebook_size}")
-        if self.code_dim < 1 or self.code_dim % self.num_books:
-            raise T2LMError(
-                f"quantizer code_dim={self.code_dim} is not divisible by num_books={self.num_books}"
-            )
-        if not 0.0 <= self.ema_decay < 1.0:
-            raise T2LMError(f"quantizer ema_decay must be in [0, 1), got {self.ema_decay}")
-        if self.beta < 0 or self.dead_code_threshold < 0 or self.eps <= 0:
-            raise T2LMError(
-                "quantizer beta and dead_code_threshold must be >= 0 and eps > 0, got "
-                f"beta={self.beta}, dead_code_threshold={self.dead_code_threshold}, eps={self.eps}"
-            )
+    def __post_init__(self):  # values from a user are refused by models.configs.fields_from_mapping
+        assert_valid(self)
 
     @property
     def chunk_dim(self) -> int:
@@ -357,8 +343,7 @@ def ema_update(
     updated count >= threshold) and ``ema_perplexity`` [K] of the updated counts, both before resets.
     The ``initialised`` flag is carried over unchanged.
     """
-    if not config.ema:
-        raise T2LMError("ema_update needs a quantizer config with ema=True (got ema=False)")
+    assert config.ema, "ema_update needs a quantizer config with ema=True (got ema=False)"
     chunks, weights = _flatten(z, config, mask)
     chex.assert_shape(codes, z.shape[:-1] + (config.num_books,))
     chex.assert_shape(state["cluster_size"], (config.num_books, config.codebook_size))

@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.config_rules import assert_valid
 from t2lm_jax.models.configs import config_from_mapping, fields_from_mapping
 from t2lm_jax.models.transformer import (
     Cache,
@@ -106,33 +106,8 @@ class Text2CodeConfig:
         """H1 positions before the first PE1 position: the token states, the text and the length tokens."""
         return self.text_tokens + 2
 
-    def __post_init__(self):
-        for name in ("text_dim", "width", "num_books", "codebook_size", "max_code_len"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise T2LMError(f"text2code config: {name} must be a positive integer, got {value!r}")
-        for name in ("h1", "h2"):
-            stack = getattr(self, name)
-            if not isinstance(stack, TransformerConfig):
-                raise T2LMError(f"text2code config: {name} must be a TransformerConfig, got {type(stack).__name__}")
-            if stack.width != self.width:
-                raise T2LMError(f"text2code config: {name}.width={stack.width} differs from width={self.width}")
-        if self.h1.causal:
-            raise T2LMError("text2code config: h1 must be bidirectional (h1.causal=False)")
-        if not self.h2.causal:
-            raise T2LMError("text2code config: h2 must be causal (h2.causal=True)")
-        if self.h2.max_len < self.max_code_len:
-            raise T2LMError(f"text2code config: h2.max_len={self.h2.max_len} is shorter than "
-                            f"max_code_len={self.max_code_len}")
-        if not isinstance(self.dropout, (int, float)) or not 0.0 <= self.dropout < 1.0:
-            raise T2LMError(f"text2code config: dropout must be in [0, 1), got {self.dropout!r}")
-        for name in ("text_tokens", "token_dim"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-                raise T2LMError(f"text2code config: {name} must be an integer >= 0, got {value!r}")
-        if self.text_tokens and self.h1.max_len < self.h1_prefix + self.max_code_len:
-            raise T2LMError(f"text2code config: h1.max_len={self.h1.max_len} cannot hold {self.text_tokens} "
-                            f"text tokens + 2 + max_code_len={self.max_code_len} positions")
+    def __post_init__(self):  # values from a user are refused by models.configs.fields_from_mapping
+        assert_valid(self)
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "Text2CodeConfig":
@@ -233,9 +208,8 @@ class Text2Code(nn.Module):
     # --- H1
 
     def _check_steps(self, num_steps: int):
-        if not 1 <= num_steps <= self.config.max_code_len:
-            raise T2LMError(f"text2code: {num_steps} code steps is outside 1..max_code_len="
-                            f"{self.config.max_code_len}")
+        assert 1 <= num_steps <= self.config.max_code_len, (
+            f"text2code: {num_steps} code steps is outside 1..max_code_len={self.config.max_code_len}")
 
     def h1_inputs(self, text, lengths: jax.Array, num_steps: int):
         """The H1 sequence [B, P + T, W] = [token states (text_tokens of them), Dense(embedding),
@@ -349,9 +323,9 @@ def as_text_features(text, cfg: Text2CodeConfig) -> TextFeatures:
         text = TextFeatures(text)
     chex.assert_shape(text.embedding, (None, cfg.text_dim))
     if cfg.text_tokens:
-        if text.tokens is None or text.token_mask is None:
-            raise T2LMError(f"text2code: this model attends to {cfg.text_tokens} token states per sentence; "
-                            "pass TextFeatures with tokens and token_mask")
+        assert text.tokens is not None and text.token_mask is not None, (
+            f"text2code: this model attends to {cfg.text_tokens} token states per sentence; pass TextFeatures "
+            "with tokens and token_mask")
         batch = text.embedding.shape[0]
         chex.assert_shape(text.tokens, (batch, cfg.text_tokens, cfg.token_width))
         chex.assert_shape(text.token_mask, (batch, cfg.text_tokens))

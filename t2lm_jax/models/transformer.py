@@ -34,7 +34,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.models.config_rules import assert_valid
 from t2lm_jax.models.configs import fields_from_mapping
 
 _DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16, "float16": jnp.float16, "float64": jnp.float64}
@@ -63,20 +63,8 @@ class TransformerConfig:
     causal: bool = True
     dtype: str = "float32"
 
-    def __post_init__(self):
-        for name in ("width", "num_layers", "num_heads", "mlp_dim", "max_len"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise T2LMError(f"Transformer config: {name} must be a positive integer, got {value!r}")
-        if self.width % self.num_heads:
-            raise T2LMError(f"Transformer config: width {self.width} is not divisible by num_heads "
-                            f"{self.num_heads}")
-        if not isinstance(self.dropout, (int, float)) or not 0.0 <= self.dropout < 1.0:
-            raise T2LMError(f"Transformer config: dropout must be in [0, 1), got {self.dropout!r}")
-        if not isinstance(self.causal, bool):
-            raise T2LMError(f"Transformer config: causal must be a bool, got {self.causal!r}")
-        if self.dtype not in _DTYPES:
-            raise T2LMError(f"Transformer config: dtype must be one of {sorted(_DTYPES)}, got {self.dtype!r}")
+    def __post_init__(self):  # values from a user are refused by models.configs.fields_from_mapping
+        assert_valid(self)
 
     @property
     def head_dim(self) -> int:
@@ -125,8 +113,7 @@ def init_cache(config: TransformerConfig, batch: int, max_len: int | None = None
 
 def _check_cache(config: TransformerConfig, cache: Cache) -> tuple[int, int]:
     """Asserts the cache layout; returns (B, S)."""
-    if set(cache) != {"k", "v", "mask"}:
-        raise T2LMError(f"KV cache: expected keys ['k', 'mask', 'v'], got {sorted(cache)}")
+    assert set(cache) == {"k", "v", "mask"}, f"KV cache: expected keys ['k', 'mask', 'v'], got {sorted(cache)}"
     batch, length = cache["mask"].shape
     shape = (config.num_layers, batch, config.num_heads, length, config.head_dim)
     chex.assert_shape([cache["k"], cache["v"]], shape)
@@ -297,9 +284,8 @@ class Transformer(nn.Module):
         return self._forward(inputs, mask, deterministic, return_kv=False)
 
     def _require_causal(self, what: str):
-        if not self.config.causal:
-            raise T2LMError(f"Transformer.{what}: needs a causal config (causal=True); a bidirectional stack "
-                            "has no incremental decoding")
+        assert self.config.causal, (f"Transformer.{what}: needs a causal config (causal=True); a bidirectional "
+                                    "stack has no incremental decoding")
 
     def prefill(self, inputs: jax.Array, mask: jax.Array | None = None,
                 max_len: int | None = None) -> tuple[jax.Array, Cache]:
@@ -312,8 +298,7 @@ class Transformer(nn.Module):
         self._require_causal("prefill")
         batch, length, _ = inputs.shape
         slots = self.config.max_len if max_len is None else max_len
-        if length > slots:
-            raise T2LMError(f"Transformer.prefill: prefix length {length} exceeds the cache length {slots}")
+        assert length <= slots, f"Transformer.prefill: prefix length {length} exceeds the cache length {slots}"
         outputs, kvs = self._forward(inputs, mask, deterministic=True, return_kv=True)
         pad = ((0, 0), (0, 0), (0, 0), (0, slots - length), (0, 0))
         stack = lambda arrays: jnp.pad(jnp.stack(arrays).astype(self.config.compute_dtype), pad)
@@ -341,9 +326,7 @@ class Transformer(nn.Module):
         batch, slots = _check_cache(self.config, cache)
         chex.assert_axis_dimension(hidden, 0, batch)
         position = jnp.asarray(position, jnp.int32)
-        if position.ndim not in (0, 1):
-            raise T2LMError(f"Transformer.decode_step: position must be a scalar or [B], got shape "
-                            f"{position.shape}")
+        chex.assert_rank(position, {0, 1})  # a scalar or [B]
         if position.ndim == 1:
             chex.assert_shape(position, (batch,))
         valid = jnp.ones((batch,), bool) if mask is None else jnp.asarray(mask, bool)

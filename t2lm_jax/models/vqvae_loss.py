@@ -36,11 +36,11 @@ from typing import Mapping, Optional
 import chex
 import jax.numpy as jnp
 
-from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion.representation import FeatureLayout, features_to_joints, recover_root, root_half_angles
 
 DEFAULT_WEIGHTS = {"features": 1.0, "joints": 1.0, "velocity": 0.5, "pose": 0.0, "trajectory": 0.0}
 VELOCITY_SOURCES = ("local_velocity", "joints", "t2m_gpt")
+LOSS_KINDS = ("l1", "smooth_l1")
 
 
 def elementwise_loss(diff, kind: str = "l1", beta: float = 1.0):
@@ -50,7 +50,7 @@ def elementwise_loss(diff, kind: str = "l1", beta: float = 1.0):
     if kind == "smooth_l1":
         absolute = jnp.abs(diff)
         return jnp.where(absolute < beta, 0.5 * diff * diff / beta, absolute - 0.5 * beta)
-    raise T2LMError(f"loss kind must be 'l1' or 'smooth_l1', got {kind!r}")
+    raise ValueError(f"loss kind must be one of {LOSS_KINDS}, got {kind!r}")
 
 
 def masked_mean(values, mask=None):
@@ -100,13 +100,12 @@ def reconstruction_loss(
     target_norm = jnp.asarray(target_norm, pred_norm.dtype)
     chex.assert_rank(pred_norm, 3)
     chex.assert_equal_shape([pred_norm, target_norm])
-    if pred_norm.shape[-1] != layout.dim:
-        raise T2LMError(f"features must be [B, T, {layout.dim}] for {joints_num} joints, got {pred_norm.shape}")
+    chex.assert_axis_dimension(pred_norm, 2, layout.dim)  # D of joints_num joints
     if velocity_source not in VELOCITY_SOURCES:
-        raise T2LMError(f"velocity_source must be one of {VELOCITY_SOURCES}, got {velocity_source!r}")
+        raise ValueError(f"velocity_source must be one of {VELOCITY_SOURCES}, got {velocity_source!r}")
     unknown = set(weights or {}) - set(DEFAULT_WEIGHTS)
     if unknown:
-        raise T2LMError(f"unknown loss weights {sorted(unknown)} (known: {sorted(DEFAULT_WEIGHTS)})")
+        raise ValueError(f"unknown loss weights {sorted(unknown)} (known: {sorted(DEFAULT_WEIGHTS)})")
     weights = {**DEFAULT_WEIGHTS, **(weights or {})}
     if mask is not None:
         mask = jnp.asarray(mask, pred_norm.dtype)

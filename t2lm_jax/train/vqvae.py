@@ -29,7 +29,7 @@ from t2lm_jax.models import quantizer as q
 from t2lm_jax.models import transition as transition_lib
 from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
-from t2lm_jax.models.vqvae_loss import reconstruction_loss
+from t2lm_jax.models.vqvae_loss import LOSS_KINDS, reconstruction_loss
 from t2lm_jax.train.loop import LoopConfig, run_training
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import create_train_state, make_update_fn, optimizer_from_config
@@ -48,13 +48,17 @@ def transition_settings(config) -> tuple[int, float]:
     section = config.get("transition") if hasattr(config, "get") else getattr(config, "transition", None)
     if section is None:
         return 0, 0.0
-    num = transition_lib.check_num_latents(section.get("num_latents", 0), "--config.transition.num_latents")
-    prob = transition_lib.check_prob(section.get("prob", 0.5), "--config.transition.prob")
-    return num, prob
+    num, prob = section.get("num_latents", 0), section.get("prob", 0.5)
+    if not isinstance(num, int) or isinstance(num, bool) or num < 0:
+        raise T2LMError(f"--config.transition.num_latents must be a non-negative integer, got {num!r}")
+    if isinstance(prob, bool) or not isinstance(prob, (int, float)) or not 0.0 <= float(prob) <= 1.0:
+        raise T2LMError(f"--config.transition.prob must be a number in [0, 1], got {prob!r}")
+    return num, float(prob)
 
 
 def build_vqvae(config) -> VQVAE:
-    """The model described by `config.model`, `config.quantizer` and `config.transition.num_latents`."""
+    """The model described by `config.model`, `config.quantizer` and `config.transition.num_latents`; values
+    the models refuse raise T2LMError naming them."""
     model = VQVAEConfig.from_mapping(dict(config.model))
     quantizer = config_from_mapping(q.QuantizerConfig, config.quantizer, "quantizer", code_dim=config.model.code_dim)
     return VQVAE(model, quantizer, transition_latents=transition_settings(config)[0])
@@ -66,6 +70,8 @@ def _book_metrics(prefix: str, values) -> dict:
 
 def _reconstruction(vqvae: VQVAE, mean, std, config):
     """reconstruction_loss(pred, target) with the config's weights and kind, for this model's features."""
+    if config.loss.kind not in LOSS_KINDS:
+        raise T2LMError(f"--config.loss.kind must be one of {', '.join(LOSS_KINDS)}, got {config.loss.kind!r}")
     weights = {"features": config.loss.features, "joints": config.loss.joints, "velocity": config.loss.velocity,
                "pose": config.loss.get("pose", 0.0),  # runs from before these terms existed: 0
                "trajectory": config.loss.get("trajectory", 0.0)}
