@@ -132,7 +132,7 @@ def test_euclidean_distance_matrix_identical_rows_are_finite_and_near_zero():
 
 
 def test_euclidean_distance_matrix_rejects_mismatched_width():
-    with pytest.raises(T2LMError, match="widths differ"):
+    with pytest.raises(AssertionError, match="widths differ"):
         metrics.euclidean_distance_matrix(np.zeros((3, 4)), np.zeros((3, 5)))
 
 
@@ -177,11 +177,11 @@ def test_matched_ranks_ties_break_by_index():
 
 
 def test_r_precision_errors():
-    with pytest.raises(T2LMError, match="pool_size=32.*got 31"):
+    with pytest.raises(ValueError, match="pool_size=32.*got 31"):
         metrics.r_precision(np.zeros((31, 4)), np.zeros((31, 4)))
-    with pytest.raises(T2LMError, match="same shape"):
+    with pytest.raises(AssertionError, match="same shape"):
         metrics.r_precision(np.zeros((32, 4)), np.zeros((33, 4)))
-    with pytest.raises(T2LMError, match="top_k"):
+    with pytest.raises(ValueError, match="top_k"):
         metrics.r_precision(np.zeros((32, 4)), np.zeros((32, 4)), top_k=33)
 
 
@@ -236,13 +236,13 @@ def test_fid_closed_form_for_diagonal_covariances():
 
 
 def test_fid_errors():
-    with pytest.raises(T2LMError, match="at least 2 embeddings, got 1"):
+    with pytest.raises(T2LMError, match="at least 2 embeddings, got 1"):  # what the data can cause
         metrics.frechet_distance(np.zeros((1, 4)), np.zeros((5, 4)))
-    with pytest.raises(T2LMError, match="widths differ"):
+    with pytest.raises(AssertionError, match="widths differ"):
         metrics.frechet_distance(np.zeros((5, 4)), np.zeros((5, 3)))
-    with pytest.raises(T2LMError, match="positive semi-definite"):
+    with pytest.raises(ValueError, match="positive semi-definite"):
         metrics.frechet_distance_from_stats(np.zeros(2), -np.eye(2), np.zeros(2), np.eye(2))
-    with pytest.raises(T2LMError, match="NaN"):
+    with pytest.raises(T2LMError, match="NaN"):  # what the data can cause
         metrics.frechet_distance(np.full((5, 2), np.nan), np.zeros((5, 2)))
 
 
@@ -274,9 +274,9 @@ def test_diversity_with_random_state_reproduces_legacy_global_draws():
 
 
 def test_diversity_errors():
-    with pytest.raises(T2LMError, match="num_pairs=300.*got 299"):
+    with pytest.raises(ValueError, match="num_pairs=300.*got 299"):
         metrics.diversity(np.zeros((299, 4)), 300, rng=np.random.default_rng(0))
-    with pytest.raises(T2LMError, match="rng must be"):
+    with pytest.raises(TypeError, match="rng must be"):
         metrics.diversity(np.zeros((400, 4)), 300, rng=0)
 
 
@@ -294,9 +294,9 @@ def test_multimodality_matches_restatement():
 
 
 def test_multimodality_errors():
-    with pytest.raises(T2LMError, match="num_pairs=10.*got 9"):
+    with pytest.raises(ValueError, match="num_pairs=10.*got 9"):
         metrics.multimodality(np.zeros((4, 9, 2)), 10, rng=np.random.default_rng(0))
-    with pytest.raises(T2LMError, match="num_texts, num_samples, D"):
+    with pytest.raises(AssertionError, match="num_texts, num_samples, D"):
         metrics.multimodality(np.zeros((30, 2)), 10, rng=np.random.default_rng(0))
 
 
@@ -321,9 +321,9 @@ def test_summarize_replications_handles_vectors_and_checks_keys():
     np.testing.assert_allclose(summary["fid"][1], 1.96 * 0.1 / math.sqrt(2))
     np.testing.assert_allclose(summary["r_precision"][0], [0.45, 0.6, 0.75])
     np.testing.assert_allclose(summary["r_precision"][1], 1.96 * np.array([0.05, 0.0, 0.05]) / math.sqrt(2))
-    with pytest.raises(T2LMError, match="replication 1.*missing \\['fid'\\]"):
+    with pytest.raises(ValueError, match="replication 1.*missing \\['fid'\\]"):
         metrics.summarize_replications([{"fid": 1.0}, {"div": 1.0}])
-    with pytest.raises(T2LMError, match="at least one"):
+    with pytest.raises(ValueError, match="at least one"):
         metrics.summarize_replications([])
 
 
@@ -361,13 +361,13 @@ def test_transition_windows_centring_and_skips():
 
 
 def test_transition_windows_errors():
-    with pytest.raises(T2LMError, match="transition frame 201 is outside"):
+    with pytest.raises(ValueError, match="transition frame 201 is outside"):
         metrics.transition_windows(np.zeros((200, 3)), [100, 201])
-    with pytest.raises(T2LMError, match="transition frame -1"):
+    with pytest.raises(ValueError, match="transition frame -1"):
         metrics.transition_windows(np.zeros((200, 3)), [-1])
-    with pytest.raises(T2LMError, match="integer"):
+    with pytest.raises(ValueError, match="integer"):
         metrics.transition_windows(np.zeros((200, 3)), [10.5])
-    with pytest.raises(T2LMError, match="window must be"):
+    with pytest.raises(ValueError, match="window must be"):
         metrics.sliding_windows(np.zeros((200, 3)), window=0)
 
 
@@ -429,16 +429,16 @@ def test_transition_jerk_stacks_windows_around_transitions():
     np.testing.assert_allclose(
         float(got.area_under_jerk), np.abs(want_curve - metrics.HUMANML3D_GT_JERK).sum(), rtol=1e-5
     )
-    with pytest.raises(T2LMError, match="no transition window"):
+    with pytest.raises(ValueError, match="no transition window"):
         metrics.transition_jerk([seq_b], [[10]], gt_level=0.0)
 
 
 def test_jerk_errors():
-    with pytest.raises(T2LMError, match="at least 4 frames"):
+    with pytest.raises(ValueError, match="at least 4 frames"):
         metrics.per_sample_jerk(np.zeros((1, 3, 2, 3)))
-    with pytest.raises(T2LMError, match="lengths must be in"):
+    with pytest.raises(ValueError, match="lengths must be in"):
         metrics.per_sample_jerk(np.zeros((2, 10, 2, 3)), np.array([10, 3]))
-    with pytest.raises(T2LMError, match="B, T, J, 3"):
+    with pytest.raises(AssertionError, match="B, T, J, 3"):
         metrics.per_sample_jerk(np.zeros((10, 2, 3)))
 
 
@@ -460,7 +460,7 @@ def test_mpjpe_matches_loops_in_millimetres():
 
 
 def test_mpjpe_errors():
-    with pytest.raises(T2LMError, match="differ in shape"):
+    with pytest.raises(AssertionError, match="differ in shape"):
         metrics.mpjpe(np.zeros((4, 5, 3)), np.zeros((4, 6, 3)))
-    with pytest.raises(T2LMError, match="mask must be"):
+    with pytest.raises(AssertionError, match="mask must be"):
         metrics.mpjpe(np.zeros((4, 5, 3)), np.zeros((4, 5, 3)), mask=np.ones(5))

@@ -29,7 +29,10 @@ Randomness is explicit: `diversity`/`multimodality` take a numpy `Generator` or 
 `np.random.seed(seed)` (the legacy global stream); a `Generator` gives a different, equally valid
 stream.
 
-User errors (wrong shapes, too few samples, bad windows) raise `T2LMError` naming the value.
+Inputs are checked as programmer errors (the protocols build them): a wrong shape fails an assertion, a bad
+argument (pool size, pairs, windows, too few rows for the pairs asked for) raises ValueError or TypeError.
+What the data itself can cause raises `T2LMError` naming it: non-finite embeddings, and fewer than 2
+embeddings for a Fréchet distance (e.g. the windows of very few long-term streams).
 """
 
 from __future__ import annotations
@@ -73,8 +76,7 @@ def _floating(array) -> jax.Array:
 
 
 def _require_rank(array, rank: int, name: str, layout: str) -> None:
-    if np.ndim(array) != rank:
-        raise T2LMError(f"{name} must be {layout}, got shape {tuple(np.shape(array))}")
+    assert np.ndim(array) == rank, f"{name} must be {layout}, got shape {tuple(np.shape(array))}"
 
 
 def _require_finite_host(array: np.ndarray, name: str) -> None:
@@ -84,7 +86,7 @@ def _require_finite_host(array: np.ndarray, name: str) -> None:
 
 def _check_rng(rng) -> None:
     if not isinstance(rng, (np.random.Generator, np.random.RandomState)):
-        raise T2LMError(
+        raise TypeError(
             f"rng must be a numpy Generator (np.random.default_rng(seed)) or RandomState, "
             f"got {type(rng).__name__}"
         )
@@ -121,8 +123,8 @@ def euclidean_distance_matrix(a: ArrayLike, b: ArrayLike) -> jax.Array:
     """
     _require_rank(a, 2, "a", "[N, D]")
     _require_rank(b, 2, "b", "[M, D]")
-    if np.shape(a)[1] != np.shape(b)[1]:
-        raise T2LMError(f"embedding widths differ: a is {tuple(np.shape(a))}, b is {tuple(np.shape(b))}")
+    assert np.shape(a)[1] == np.shape(b)[1], (
+        f"embedding widths differ: a is {tuple(np.shape(a))}, b is {tuple(np.shape(b))}")
     return _distance_matrix(_floating(a), _floating(b))
 
 
@@ -161,16 +163,14 @@ def _pooled_ranks(text_emb: jax.Array, motion_emb: jax.Array, pool_size: int):
 def _check_pairs(text_emb, motion_emb, pool_size: int) -> None:
     _require_rank(text_emb, 2, "text_emb", "[N, D]")
     _require_rank(motion_emb, 2, "motion_emb", "[N, D]")
-    if np.shape(text_emb) != np.shape(motion_emb):
-        raise T2LMError(
-            f"text_emb {tuple(np.shape(text_emb))} and motion_emb {tuple(np.shape(motion_emb))} must have "
-            "the same shape (row i of each is one matched pair)"
-        )
+    assert np.shape(text_emb) == np.shape(motion_emb), (
+        f"text_emb {tuple(np.shape(text_emb))} and motion_emb {tuple(np.shape(motion_emb))} must have "
+        "the same shape (row i of each is one matched pair)")
     if pool_size < 1:
-        raise T2LMError(f"pool_size must be >= 1, got {pool_size}")
+        raise ValueError(f"pool_size must be >= 1, got {pool_size}")
     num_rows = np.shape(text_emb)[0]
     if num_rows < pool_size:
-        raise T2LMError(f"R-precision needs at least pool_size={pool_size} text/motion pairs, got {num_rows}")
+        raise ValueError(f"R-precision needs at least pool_size={pool_size} text/motion pairs, got {num_rows}")
 
 
 def matched_ranks(text_emb: ArrayLike, motion_emb: ArrayLike, pool_size: int = R_PRECISION_POOL_SIZE) -> jax.Array:
@@ -216,7 +216,7 @@ def r_precision(
     """
     _check_pairs(text_emb, motion_emb, pool_size)
     if not 1 <= top_k <= pool_size:
-        raise T2LMError(f"top_k must be in [1, pool_size={pool_size}], got {top_k}")
+        raise ValueError(f"top_k must be in [1, pool_size={pool_size}], got {top_k}")
     ranks, matched = _pooled_ranks(_floating(text_emb), _floating(motion_emb), pool_size)
     thresholds = jnp.arange(1, top_k + 1)
     accuracy = jnp.mean((ranks[:, None] < thresholds[None, :]).astype(jnp.float32), axis=0)
@@ -250,10 +250,10 @@ def _psd_eigh(cov: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
     """Eigen-decomposition of a symmetric positive semi-definite matrix, eigenvalues clamped at 0."""
     scale = max(float(np.max(np.abs(cov))), np.finfo(np.float64).tiny)
     if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-9 * scale):
-        raise T2LMError(f"{name} is not symmetric, so it is not a covariance matrix")
+        raise ValueError(f"{name} is not symmetric, so it is not a covariance matrix")
     values, vectors = np.linalg.eigh(cov)
     if values.min() < -1e-6 * max(values.max(), scale):
-        raise T2LMError(f"{name} is not positive semi-definite (eigenvalue {values.min():.3g})")
+        raise ValueError(f"{name} is not positive semi-definite (eigenvalue {values.min():.3g})")
     return np.clip(values, 0.0, None), vectors
 
 
@@ -294,11 +294,10 @@ def frechet_distance_from_stats(mu1: ArrayLike, cov1: ArrayLike, mu2: ArrayLike,
     mu2 = np.atleast_1d(np.asarray(mu2, dtype=np.float64))
     cov1 = np.atleast_2d(np.asarray(cov1, dtype=np.float64))
     cov2 = np.atleast_2d(np.asarray(cov2, dtype=np.float64))
-    if mu1.ndim != 1 or mu1.shape != mu2.shape:
-        raise T2LMError(f"means must both be [D], got {mu1.shape} and {mu2.shape}")
+    assert mu1.ndim == 1 and mu1.shape == mu2.shape, f"means must both be [D], got {mu1.shape} and {mu2.shape}"
     width = mu1.shape[0]
-    if cov1.shape != (width, width) or cov2.shape != (width, width):
-        raise T2LMError(f"covariances must both be [{width}, {width}], got {cov1.shape} and {cov2.shape}")
+    assert cov1.shape == cov2.shape == (width, width), (
+        f"covariances must both be [{width}, {width}], got {cov1.shape} and {cov2.shape}")
     for name, value in (("mu1", mu1), ("mu2", mu2), ("cov1", cov1), ("cov2", cov2)):
         _require_finite_host(value, name)
     _psd_eigh(cov2, "cov2")
@@ -317,8 +316,8 @@ def frechet_distance(emb_a: ArrayLike, emb_b: ArrayLike) -> float:
     """
     _require_rank(emb_a, 2, "emb_a", "[N, D]")
     _require_rank(emb_b, 2, "emb_b", "[M, D]")
-    if np.shape(emb_a)[1] != np.shape(emb_b)[1]:
-        raise T2LMError(f"embedding widths differ: {tuple(np.shape(emb_a))} vs {tuple(np.shape(emb_b))}")
+    assert np.shape(emb_a)[1] == np.shape(emb_b)[1], (
+        f"embedding widths differ: {tuple(np.shape(emb_a))} vs {tuple(np.shape(emb_b))}")
     mu_a, cov_a = activation_statistics(emb_a)
     mu_b, cov_b = activation_statistics(emb_b)
     return frechet_distance_from_stats(mu_a, cov_a, mu_b, cov_b)
@@ -354,9 +353,9 @@ def diversity(emb: ArrayLike, num_pairs: int = DIVERSITY_PAIRS, *, rng: RandomSo
     _check_rng(rng)
     num_rows = np.shape(emb)[0]
     if num_pairs < 1:
-        raise T2LMError(f"num_pairs must be >= 1, got {num_pairs}")
+        raise ValueError(f"num_pairs must be >= 1, got {num_pairs}")
     if num_rows < num_pairs:
-        raise T2LMError(f"diversity with num_pairs={num_pairs} needs at least {num_pairs} embeddings, got {num_rows}")
+        raise ValueError(f"diversity with num_pairs={num_pairs} needs at least {num_pairs} embeddings, got {num_rows}")
     first = rng.choice(num_rows, num_pairs, replace=False)
     second = rng.choice(num_rows, num_pairs, replace=False)
     emb = _floating(emb)
@@ -382,11 +381,11 @@ def multimodality(emb: ArrayLike, num_pairs: int = MULTIMODALITY_PAIRS, *, rng: 
     _check_rng(rng)
     num_texts, num_samples = np.shape(emb)[:2]
     if num_texts < 1:
-        raise T2LMError("multimodality needs at least one text, got 0")
+        raise ValueError("multimodality needs at least one text, got 0")
     if num_pairs < 1:
-        raise T2LMError(f"num_pairs must be >= 1, got {num_pairs}")
+        raise ValueError(f"num_pairs must be >= 1, got {num_pairs}")
     if num_samples < num_pairs:
-        raise T2LMError(
+        raise ValueError(
             f"multimodality with num_pairs={num_pairs} needs at least {num_pairs} samples per text, got {num_samples}"
         )
     first = rng.choice(num_samples, num_pairs, replace=False)
@@ -413,7 +412,7 @@ def replication_summary(values: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 0 or values.shape[0] == 0:
-        raise T2LMError(f"replication_summary needs [R, ...] values with R >= 1, got shape {values.shape}")
+        raise ValueError(f"replication_summary needs [R, ...] values with R >= 1, got shape {values.shape}")
     replications = values.shape[0]
     mean = np.mean(values, axis=0)
     conf = CONFIDENCE_Z * np.std(values, axis=0) / np.sqrt(replications)
@@ -429,13 +428,13 @@ def summarize_replications(replications: Sequence[Mapping[str, ArrayLike]]) -> d
       {name: (mean, conf)} in the key order of the first dict.
     """
     if len(replications) == 0:
-        raise T2LMError("summarize_replications needs at least one replication, got none")
+        raise ValueError("summarize_replications needs at least one replication, got none")
     names = list(replications[0].keys())
     for index, metrics in enumerate(replications):
         if set(metrics.keys()) != set(names):
             missing = sorted(set(names) - set(metrics.keys()))
             extra = sorted(set(metrics.keys()) - set(names))
-            raise T2LMError(
+            raise ValueError(
                 f"replication {index} has different metrics than replication 0 (missing {missing}, extra {extra})"
             )
     summary = {}
@@ -443,7 +442,7 @@ def summarize_replications(replications: Sequence[Mapping[str, ArrayLike]]) -> d
         stacked = [np.asarray(metrics[name], dtype=np.float64) for metrics in replications]
         shapes = {value.shape for value in stacked}
         if len(shapes) != 1:
-            raise T2LMError(f"metric {name!r} has different shapes across replications: {sorted(shapes)}")
+            raise ValueError(f"metric {name!r} has different shapes across replications: {sorted(shapes)}")
         summary[name] = replication_summary(np.stack(stacked))
     return summary
 
@@ -454,12 +453,11 @@ def summarize_replications(replications: Sequence[Mapping[str, ArrayLike]]) -> d
 
 def _check_window(window: int, name: str = "window") -> None:
     if int(window) != window or window < 1:
-        raise T2LMError(f"{name} must be a positive integer number of frames, got {window}")
+        raise ValueError(f"{name} must be a positive integer number of frames, got {window}")
 
 
 def _gather_windows(motion, starts: np.ndarray, window: int):
-    if np.ndim(motion) < 1:
-        raise T2LMError(f"motion must be [T, ...], got shape {tuple(np.shape(motion))}")
+    assert np.ndim(motion) >= 1, f"motion must be [T, ...], got shape {tuple(np.shape(motion))}"
     if not isinstance(motion, jax.Array):
         motion = np.asarray(motion)
     index = starts[:, None] + np.arange(window)[None, :]
@@ -507,7 +505,7 @@ def transition_frames(segment_lengths: Sequence[int]) -> np.ndarray:
     """
     lengths = np.asarray(segment_lengths)
     if lengths.ndim != 1 or (lengths.size and (np.any(lengths < 1) or not np.issubdtype(lengths.dtype, np.integer))):
-        raise T2LMError(f"segment_lengths must be positive integers, got {segment_lengths!r}")
+        raise ValueError(f"segment_lengths must be positive integers, got {segment_lengths!r}")
     return np.cumsum(lengths)[:-1].astype(np.int64)
 
 
@@ -529,10 +527,10 @@ def transition_window_starts(num_frames: int, transitions: Sequence[int], window
     _check_window(window)
     frames = np.asarray(transitions)
     if frames.ndim != 1 or (frames.size and not np.issubdtype(frames.dtype, np.integer)):
-        raise T2LMError(f"transitions must be a 1-D list of integer frame indices, got {transitions!r}")
+        raise ValueError(f"transitions must be a 1-D list of integer frame indices, got {transitions!r}")
     outside = frames[(frames < 0) | (frames > num_frames)]
     if outside.size:
-        raise T2LMError(f"transition frame {int(outside[0])} is outside the motion's frames 0..{num_frames}")
+        raise ValueError(f"transition frame {int(outside[0])} is outside the motion's frames 0..{num_frames}")
     starts = frames.astype(np.int64) - window // 2
     fits = (starts >= 0) & (starts + window <= num_frames)
     return starts[fits]
@@ -548,8 +546,7 @@ def transition_windows(motion: ArrayLike, transitions: Sequence[int], window: in
     Returns:
       [W, window, ...] windows of the transitions whose window fits (same array type as motion).
     """
-    if np.ndim(motion) < 1:
-        raise T2LMError(f"motion must be [T, ...], got shape {tuple(np.shape(motion))}")
+    assert np.ndim(motion) >= 1, f"motion must be [T, ...], got shape {tuple(np.shape(motion))}"
     starts = transition_window_starts(np.shape(motion)[0], transitions, window)
     return _gather_windows(motion, starts, window)
 
@@ -635,18 +632,17 @@ def per_sample_jerk(joints: ArrayLike, lengths: ArrayLike | None = None) -> jax.
     """
     _require_rank(joints, 4, "joints", "[B, T, J, 3]")
     batch, num_frames, _, coords = np.shape(joints)
-    if coords != 3:
-        raise T2LMError(f"joints must be [B, T, J, 3], got shape {tuple(np.shape(joints))}")
+    assert coords == 3, f"joints must be [B, T, J, 3], got shape {tuple(np.shape(joints))}"
     if num_frames < 4:
-        raise T2LMError(f"jerk needs at least 4 frames, got T={num_frames}")
+        raise ValueError(f"jerk needs at least 4 frames, got T={num_frames}")
     if lengths is None:
         valid = np.full((batch,), num_frames - 3, dtype=np.int32)
     else:
         lengths = np.asarray(lengths)
         if lengths.shape != (batch,) or not np.issubdtype(lengths.dtype, np.integer):
-            raise T2LMError(f"lengths must be [{batch}] integers, got {lengths!r}")
+            raise ValueError(f"lengths must be [{batch}] integers, got {lengths!r}")
         if np.any(lengths < 4) or np.any(lengths > num_frames):
-            raise T2LMError(f"lengths must be in [4, T={num_frames}], got min {lengths.min()} max {lengths.max()}")
+            raise ValueError(f"lengths must be in [4, T={num_frames}], got min {lengths.min()} max {lengths.max()}")
         valid = (lengths - 3).astype(np.int32)
     return _jerk_frames(_floating(joints), jnp.asarray(valid))
 
@@ -725,21 +721,21 @@ def transition_jerk(
       TransitionJerk.
     """
     if len(joints_list) != len(transitions_list):
-        raise T2LMError(
+        raise ValueError(
             f"joints_list has {len(joints_list)} sequences but transitions_list has {len(transitions_list)}"
         )
     _check_window(window)
     if window < 4:
-        raise T2LMError(f"jerk windows need at least 4 frames, got window={window}")
+        raise ValueError(f"jerk windows need at least 4 frames, got window={window}")
     stacked = []
     for index, (joints, transitions) in enumerate(zip(joints_list, transitions_list)):
-        if np.ndim(joints) != 3 or np.shape(joints)[-1] != 3:
-            raise T2LMError(f"joints_list[{index}] must be [T, J, 3], got shape {tuple(np.shape(joints))}")
+        assert np.ndim(joints) == 3 and np.shape(joints)[-1] == 3, (
+            f"joints_list[{index}] must be [T, J, 3], got shape {tuple(np.shape(joints))}")
         windows = transition_windows(np.asarray(joints), transitions, window)
         if windows.shape[0]:
             stacked.append(windows)
     if not stacked:
-        raise T2LMError(f"no transition window of {window} frames fits in any sequence")
+        raise ValueError(f"no transition window of {window} frames fits in any sequence")
     windows = np.concatenate(stacked, axis=0)
     curve = jerk_curve(windows)
     return TransitionJerk(
@@ -768,16 +764,14 @@ def mpjpe(pred_joints: ArrayLike, gt_joints: ArrayLike, mask: ArrayLike | None =
     Returns:
       Scalar mean over all leading axes, (masked) frames and joints.
     """
-    if np.ndim(pred_joints) < 3 or np.shape(pred_joints)[-1] != 3:
-        raise T2LMError(f"pred_joints must be [..., T, J, 3], got shape {tuple(np.shape(pred_joints))}")
-    if np.shape(pred_joints) != np.shape(gt_joints):
-        raise T2LMError(
-            f"pred_joints {tuple(np.shape(pred_joints))} and gt_joints {tuple(np.shape(gt_joints))} differ in shape"
-        )
+    assert np.ndim(pred_joints) >= 3 and np.shape(pred_joints)[-1] == 3, (
+        f"pred_joints must be [..., T, J, 3], got shape {tuple(np.shape(pred_joints))}")
+    assert np.shape(pred_joints) == np.shape(gt_joints), (
+        f"pred_joints {tuple(np.shape(pred_joints))} and gt_joints {tuple(np.shape(gt_joints))} differ in shape")
     distances = jnp.linalg.norm(_floating(pred_joints) - _floating(gt_joints), axis=-1)  # [..., T, J]
     if mask is None:
         return scale * jnp.mean(distances)
-    if np.shape(mask) != np.shape(distances)[:-1]:
-        raise T2LMError(f"mask must be {tuple(np.shape(distances)[:-1])} ([..., T]), got {tuple(np.shape(mask))}")
+    assert np.shape(mask) == np.shape(distances)[:-1], (
+        f"mask must be {tuple(np.shape(distances)[:-1])} ([..., T]), got {tuple(np.shape(mask))}")
     weights = jnp.broadcast_to(jnp.asarray(mask).astype(distances.dtype)[..., None], distances.shape)
     return scale * jnp.sum(distances * weights) / jnp.sum(weights)

@@ -522,8 +522,8 @@ def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
     if not 0.0 <= data.shorten_prob <= 1.0:
         raise T2LMError(f"--config.data.shorten_prob={data.shorten_prob} must lie in [0, 1]")
     pool_size = int(config.eval.pool_size)
-    if pool_size < 2:
-        raise T2LMError(f"--config.eval.pool_size={pool_size} must be at least 2")
+    if pool_size < 3:  # validation reports R-precision top-1..3
+        raise T2LMError(f"--config.eval.pool_size={pool_size} must be at least 3 (R-precision top-1..3)")
     if min(len(val_set), config.eval.max_items) < pool_size:
         raise T2LMError(f"--config.data.val_split={data.val_split}: {len(val_set)} usable entries in "
                         f"{data.root} (at most --config.eval.max_items={config.eval.max_items} used), fewer than "
