@@ -1,34 +1,21 @@
-"""The one entry point: `t2lm <command> --flags`.
+"""The one entry point: `t2lm <command> --flags`; `t2lm --help` lists the commands, `t2lm CMD --help` the
+flags of one, `t2lm --version` prints the version.
 
-Commands:
-  prepare   write a HumanML3D-layout dataset folder and print its summary
-            (`--source=starter`, the default: the starter corpus of procedural motions, DeepMimic clips
-            and multi-action transition references, `--size=N --seed=S --transitions=N`;
-            `--source=deepmimic`: only the DeepMimic clips shipped with pybullet, `--clips --mirror`)
-  info      print the summary of an existing HumanML3D-layout folder (`--data=DIR --split=train`)
-  train     train a stage from an ml_collections config (`--config=vqvae:tiny --workdir=DIR`: a config shipped
-            in t2lm_jax/configs, vqvae, t2m or evaluator, or the path of a config file; any field
-            overridable: `--config.model.width=128`); resumes from the latest checkpoint in the workdir
-  export    write the model folder of a finished text-to-code run (`--workdir=T2M_RUN --out=DIR`)
-  generate  one continuous motion from sentences and lengths (`--text=... --length=FRAMES`, repeated, or
-            `--prompts=FILE`; `--out=DIR`, `--seed`, `--method=concat|independent|blend|transition`,
-            `--model=DIR`, default the bundled demo model): joints.npy, features.npy, segments.json,
-            motion.gif
-  evaluate  the single-action (Guo et al.) and long-term (T2LM) protocols for a model folder
-            (`--model=DIR`, default the demo model) with an evaluator folder (`--evaluator=DIR`, from
-            `t2lm train --config=evaluator`) or the official one
-            (`--evaluator_checkpoint=finest.tar --glove=DIR --evaluator_meta=DIR`) on `--data=DIR
-            --split=test`; writes `--out=DIR`/results.md and results.json.
-            `--protocol=families --prompts=FILE [--seeds=0,1]`: the text-following protocol
-            (`t2lm_jax.eval.families`: every prompt stream generated per seed, each sentence judged by the
-            family detectors); with `--data=DIR` also the detectors' calibration on its `--split`
+A command is a function of its parsed flags (`COMMANDS`, the first line of its docstring is its line in
+`t2lm --help`). The flags it accepts are named in `COMMAND_FLAGS` and each flag is defined once in
+`FLAG_DEFINITIONS`, so a flag several commands share (--out, --overwrite, --seed, --model, the sampling
+flags) has one definition and one help text. Every call of `main` parses the command's flags into a fresh
+absl FlagValues; `t2lm train --config=FILE:ARG` is an ml_collections config flag that reads its
+`--config.field=value` overrides from that same argv. A flag of another command, or of none, is refused.
 
 Errors the user can cause (bad flags, files or values) print one line on stderr and exit with code 2.
 """
 
 from __future__ import annotations
 
+import inspect
 import sys
+from functools import partial
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
@@ -55,111 +42,121 @@ class ConfigFileParser(flags.ArgumentParser):
         return self.parser.flag_type()
 
 
-def define_flags() -> flags.FlagValues:
-    """A fresh set of the CLI's flags (config overrides are defined on it while it parses)."""
-    FLAGS = flags.FlagValues()
-    flags.DEFINE_string("out", None, "Output folder (prepare, export, generate).", flag_values=FLAGS)
-    flags.DEFINE_enum("source", "starter", ["starter", "deepmimic"],
-                      "What prepare builds: the starter corpus, or the DeepMimic clips only.", flag_values=FLAGS)
-    flags.DEFINE_integer("seed", 0, "Random seed (prepare: the starter corpus; generate: the code sampler).",
-                         flag_values=FLAGS)
-    flags.DEFINE_integer("size", None, "Procedural motions in the starter corpus (prepare); default 3000.",
-                         flag_values=FLAGS)
-    flags.DEFINE_integer("transitions", None, "Multi-action reference sequences in the starter corpus (prepare); "
-                         "default 32.", flag_values=FLAGS)
-    flags.DEFINE_list("clips", [], "Only these clips (prepare --source=deepmimic); default all.", flag_values=FLAGS)
-    flags.DEFINE_bool("mirror", True, "Also write left-right mirrored copies (prepare).", flag_values=FLAGS)
-    flags.DEFINE_bool("overwrite", False, "Replace a non-empty --out folder.", flag_values=FLAGS)
-    flags.DEFINE_string("data", None, "A HumanML3D-layout folder (info, evaluate).", flag_values=FLAGS)
-    flags.DEFINE_string("split", "train", "Split name (info; evaluate defaults to test).", flag_values=FLAGS)
-    config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG (train): FILE a packaged "
-                                    "config (vqvae, t2m, evaluator) or a path.", flag_values=FLAGS,
-                                    lock_config=True)
-    FLAGS["config"].parser = ConfigFileParser(FLAGS["config"].parser)
-    flags.DEFINE_string("workdir", None, "Checkpoints, config and logs of a training run (train, export).",
-                        flag_values=FLAGS)
-    flags.DEFINE_multi_string("text", [], "A sentence of the stream, in order (generate; repeat the flag).",
-                              flag_values=FLAGS)
-    flags.DEFINE_multi_integer("length", [], "Frames (20 fps) of each --text, in the same order (generate).",
-                               flag_values=FLAGS)
-    flags.DEFINE_string("prompts", None, "File of sentences instead of --text/--length (generate): lines "
-                        "'text#frames', or a .json list of {\"text\": ..., \"frames\": N}; evaluate "
-                        "--protocol=families: a JSON file of prompt streams with expectations (see "
-                        "experiments/text_following/heldout.json).", flag_values=FLAGS)
-    flags.DEFINE_string("model", None, "Model folder (generate; `t2lm export` writes one); default: the bundled "
-                        "demo model.", flag_values=FLAGS)
-    flags.DEFINE_enum("method", "concat", ["concat", "independent", "blend", "transition"],
-                      "How the sentences' codes become one motion (generate).", flag_values=FLAGS)
-    flags.DEFINE_integer("blend_frames", 8, "Cross-fade frames of --method=blend.", flag_values=FLAGS)
-    flags.DEFINE_float("temperature", 1.0, "Sampling temperature (generate).", flag_values=FLAGS)
-    flags.DEFINE_integer("top_k", 0, "Keep the k most likely codes per step (generate; 0: all).", flag_values=FLAGS)
-    flags.DEFINE_float("top_p", 1.0, "Nucleus sampling mass (generate; 1: off).", flag_values=FLAGS)
-    flags.DEFINE_bool("greedy", False, "Take the most likely code at every step (generate).", flag_values=FLAGS)
-    flags.DEFINE_bool("gif", True, "Also write motion.gif (generate).", flag_values=FLAGS)
-    flags.DEFINE_string("evaluator", None, "Evaluator folder (evaluate); 'starter': the bundled evaluator trained "
-                        "on the starter corpus.", flag_values=FLAGS)
-    flags.DEFINE_string("evaluator_checkpoint", None, "The official evaluator checkpoint, e.g. "
-                        "checkpoints/t2m/text_mot_match/model/finest.tar (evaluate; with --glove and "
-                        "--evaluator_meta).", flag_values=FLAGS)
-    flags.DEFINE_string("glove", None, "Folder of the official our_vab_* word-vector files (evaluate).",
-                        flag_values=FLAGS)
-    flags.DEFINE_string("evaluator_meta", None, "Folder with the official evaluator's mean.npy / std.npy "
-                        "(evaluate).", flag_values=FLAGS)
-    flags.DEFINE_list("protocol", ["single", "long"], "Protocols to run (evaluate): single, long; or families "
-                      "alone (text following by action family, with --prompts).", flag_values=FLAGS)
-    flags.DEFINE_list("seeds", ["0", "1"], "Sampling seeds of the families protocol (evaluate).", flag_values=FLAGS)
-    flags.DEFINE_integer("replications", 20, "Replications of the single-action protocol (evaluate).",
-                         flag_values=FLAGS)
-    flags.DEFINE_integer("mm_texts", 0, "Captions sampled 30 times for MultiModality (evaluate; 0: skip).",
-                         flag_values=FLAGS)
-    flags.DEFINE_integer("streams", 64, "Streams of 2-4 sentences in the long-term protocol (evaluate).",
-                         flag_values=FLAGS)
-    flags.DEFINE_list("methods", ["concat", "independent", "blend"], "Long-term decodings to compare "
-                      "(evaluate; 'transition' for a VQ-VAE with transition latents).", flag_values=FLAGS)
-    flags.DEFINE_integer("min_motion_len", None, "Shortest motion the reader keeps (info); default 40 for 22 joints.",
-                         flag_values=FLAGS)
-    return FLAGS
+def define_config_flag(flag_values: flags.FlagValues, argv: Sequence[str]) -> None:
+    """`--config=FILE:ARG` on `flag_values`; its `--config.field=value` overrides are read from `argv`."""
+    config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG: FILE a packaged config "
+                                    "(vqvae, t2m, evaluator) or a path, ARG e.g. paper, tiny or demo; any field "
+                                    "is overridable after it: --config.model.width=128.", flag_values=flag_values,
+                                    lock_config=True, sys_argv=list(argv))
+    flag_values["config"].parser = ConfigFileParser(flag_values["config"].parser)
 
 
-FLAGS = define_flags()
+# Every flag but --config, once; a command takes the ones COMMAND_FLAGS names (called with flag_values=...).
+# List defaults are strings, parsed into a fresh list for every FlagValues.
+FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
+    "out": partial(flags.DEFINE_string, "out", None, "Output folder (a non-empty one needs --overwrite)."),
+    "overwrite": partial(flags.DEFINE_bool, "overwrite", False, "Replace a non-empty --out folder."),
+    "seed": partial(flags.DEFINE_integer, "seed", 0, "Random seed (prepare: the starter corpus; generate, "
+                    "evaluate: the code sampler)."),
+    "source": partial(flags.DEFINE_enum, "source", "starter", ["starter", "deepmimic"],
+                      "What to build: the starter corpus, or the DeepMimic clips only."),
+    "size": partial(flags.DEFINE_integer, "size", None, "Procedural motions in the starter corpus; default 3000."),
+    "transitions": partial(flags.DEFINE_integer, "transitions", None, "Multi-action reference sequences in the "
+                           "starter corpus; default 32."),
+    "clips": partial(flags.DEFINE_list, "clips", "", "Only these clips (--source=deepmimic); default all."),
+    "mirror": partial(flags.DEFINE_bool, "mirror", True, "Also write left-right mirrored copies "
+                      "(--source=deepmimic)."),
+    "data": partial(flags.DEFINE_string, "data", None, "A HumanML3D-layout folder."),
+    "split": partial(flags.DEFINE_string, "split", None, "Split name; default train (info) or test (evaluate)."),
+    "min_motion_len": partial(flags.DEFINE_integer, "min_motion_len", None, "Shortest motion the reader keeps; "
+                              "default 40 for 22 joints."),
+    "workdir": partial(flags.DEFINE_string, "workdir", None, "Checkpoints, config and logs of a training run."),
+    "text": partial(flags.DEFINE_multi_string, "text", [], "A sentence of the stream, in order"),
+    "length": partial(flags.DEFINE_multi_integer, "length", [], "Frames (20 fps) of each --text, in the same "
+                      "order"),
+    "prompts": partial(flags.DEFINE_string, "prompts", None, "generate: a file of sentences instead of "
+                       "--text/--length, lines 'text#frames', or a .json list of {\"text\": ..., \"frames\": N}; "
+                       "evaluate --protocol=families: a JSON file of prompt streams with expectations (see "
+                       "experiments/text_following/heldout.json)."),
+    "model": partial(flags.DEFINE_string, "model", None, "Model folder (`t2lm export` writes one); default: the "
+                     "bundled demo model."),
+    "method": partial(flags.DEFINE_enum, "method", "concat", ["concat", "independent", "blend", "transition"],
+                      "How the sentences' codes become one motion (evaluate: "
+                      "--protocol=families only)."),
+    "blend_frames": partial(flags.DEFINE_integer, "blend_frames", 8, "Cross-fade frames of the blend decoding."),
+    "temperature": partial(flags.DEFINE_float, "temperature", 1.0, "Sampling temperature."),
+    "top_k": partial(flags.DEFINE_integer, "top_k", 0, "Keep the k most likely codes per step (0: all)."),
+    "top_p": partial(flags.DEFINE_float, "top_p", 1.0, "Nucleus sampling mass (1: off)."),
+    "greedy": partial(flags.DEFINE_bool, "greedy", False, "Take the most likely code at every step."),
+    "gif": partial(flags.DEFINE_bool, "gif", True, "Also write motion.gif."),
+    "evaluator": partial(flags.DEFINE_string, "evaluator", None, "Evaluator folder (from `t2lm train "
+                         "--config=evaluator`); 'starter': the bundled evaluator trained on the starter corpus."),
+    "evaluator_checkpoint": partial(flags.DEFINE_string, "evaluator_checkpoint", None, "The official evaluator "
+                                    "checkpoint, e.g. checkpoints/t2m/text_mot_match/model/finest.tar (with "
+                                    "--glove and --evaluator_meta)."),
+    "glove": partial(flags.DEFINE_string, "glove", None, "Folder of the official our_vab_* word-vector files."),
+    "evaluator_meta": partial(flags.DEFINE_string, "evaluator_meta", None, "Folder with the official evaluator's "
+                              "mean.npy / std.npy."),
+    "protocol": partial(flags.DEFINE_list, "protocol", "single,long", "Protocols to run: single, long; or "
+                        "families alone (text following by action family, with --prompts)."),
+    "seeds": partial(flags.DEFINE_list, "seeds", "0,1", "Sampling seeds of the families protocol."),
+    "replications": partial(flags.DEFINE_integer, "replications", 20, "Replications of the single-action "
+                            "protocol."),
+    "mm_texts": partial(flags.DEFINE_integer, "mm_texts", 0, "Captions sampled 30 times for MultiModality "
+                        "(0: skip)."),
+    "streams": partial(flags.DEFINE_integer, "streams", 64, "Streams of 2-4 sentences in the long-term protocol."),
+    "methods": partial(flags.DEFINE_list, "methods", "concat,independent,blend", "Long-term decodings to "
+                       "compare ('transition' for a VQ-VAE with transition latents)."),
+}
+SAMPLING_FLAGS = ("temperature", "top_k", "top_p", "greedy")
 
-def _require(name: str) -> str:
-    value = FLAGS[name].value
+
+def _require(flag_values: flags.FlagValues, name: str) -> str:
+    value = flag_values[name].value
     if not value:
         raise T2LMError(f"--{name} is required")
     return value
 
 
-def _only_for(source: str, names: Sequence[str]) -> None:
+def _only_for(flag_values: flags.FlagValues, source: str, names: Sequence[str]) -> None:
     for name in names:
-        if FLAGS[name].present:
-            raise T2LMError(f"--{name} applies to --source={source} only (got --source={FLAGS.source})")
+        if flag_values[name].present:
+            raise T2LMError(f"--{name} applies to --source={source} only (got --source={flag_values.source})")
 
 
-def cmd_prepare() -> None:
-    out = Path(_require("out"))
-    if FLAGS.source == "deepmimic":
-        _only_for("starter", ["seed", "size", "transitions"])
+def cmd_prepare(flag_values: flags.FlagValues) -> None:
+    """Write a HumanML3D-layout dataset folder and print its summary.
+
+    --source=starter (the default): the starter corpus of procedural motions, DeepMimic clips and multi-action
+    transition references (--size, --seed, --transitions); --source=deepmimic: only the DeepMimic clips shipped
+    with pybullet (--clips, --mirror).
+    """
+    out = Path(_require(flag_values, "out"))
+    if flag_values.source == "deepmimic":
+        _only_for(flag_values, "starter", ["seed", "size", "transitions"])
         from t2lm_jax.data.mocap_folder import build_deepmimic_folder
 
-        summary = build_deepmimic_folder(out, clips=FLAGS.clips or None, mirror=FLAGS.mirror,
-                                         overwrite=FLAGS.overwrite)
+        summary = build_deepmimic_folder(out, clips=flag_values.clips or None, mirror=flag_values.mirror,
+                                         overwrite=flag_values.overwrite)
         print(summary.table())
         return
-    _only_for("deepmimic", ["clips", "mirror"])
+    _only_for(flag_values, "deepmimic", ["clips", "mirror"])
     from t2lm_jax.data import starter_corpus
 
-    size = starter_corpus.DEFAULT_SIZE if FLAGS.size is None else FLAGS.size
-    transitions = starter_corpus.DEFAULT_TRANSITIONS if FLAGS.transitions is None else FLAGS.transitions
-    summary = starter_corpus.build_starter_corpus(out, seed=FLAGS.seed, size=size, transitions=transitions,
-                                                  overwrite=FLAGS.overwrite)
+    size = starter_corpus.DEFAULT_SIZE if flag_values.size is None else flag_values.size
+    transitions = starter_corpus.DEFAULT_TRANSITIONS if flag_values.transitions is None else flag_values.transitions
+    summary = starter_corpus.build_starter_corpus(out, seed=flag_values.seed, size=size, transitions=transitions,
+                                                  overwrite=flag_values.overwrite)
     print(summary.table())
 
 
-def cmd_info() -> None:
+def cmd_info(flag_values: flags.FlagValues) -> None:
+    """Print the summary of an existing HumanML3D-layout folder."""
     from t2lm_jax.data.humanml3d import HumanML3DDataset
 
-    dataset = HumanML3DDataset(_require("data"), split=FLAGS.split, min_motion_len=FLAGS.min_motion_len)
+    split = "train" if flag_values.split is None else flag_values.split
+    dataset = HumanML3DDataset(_require(flag_values, "data"), split=split,
+                               min_motion_len=flag_values.min_motion_len)
     for key, value in dataset.summary().items():
         print(f"{key:>16}: {value:.4f}" if isinstance(value, float) else f"{key:>16}: {value}")
 
@@ -170,142 +167,160 @@ def _one_line(error: BaseException) -> str:
     return lines[0] if len(lines) == 1 else f"{lines[0]} {lines[-1]}"
 
 
-def cmd_train() -> None:
-    if not FLAGS["config"].present:
+def cmd_train(flag_values: flags.FlagValues) -> None:
+    """Train a stage (VQ-VAE, text-to-code or evaluator) from an ml_collections config.
+
+    --config=vqvae:tiny: a config shipped in t2lm_jax/configs (vqvae, t2m or evaluator) or the path of a config
+    file, every field overridable (--config.model.width=128); resumes from the latest checkpoint in --workdir.
+    """
+    if not flag_values["config"].present:
         raise T2LMError("--config is required (e.g. --config=vqvae:tiny)")
     try:
-        config = FLAGS.config
+        config = flag_values.config
         config.get("stage")  # the file is loaded here
     except OSError as error:  # ml_collections reports a config file it could not load lazily
         last_line = [line for line in str(error).splitlines() if line.strip()][-1].strip()
         raise T2LMError(f"--config: {last_line}") from None
-    workdir = _require("workdir")
+    workdir = _require(flag_values, "workdir")
     from t2lm_jax.train.stages import train_and_evaluate
 
     train_and_evaluate(config, workdir)
 
 
-def cmd_export() -> None:
+def cmd_export(flag_values: flags.FlagValues) -> None:
+    """Write the model folder of a finished text-to-code run.
+
+    --workdir=T2M_RUN: the workdir of `t2lm train --config=t2m:...`; --out=DIR: the model folder, what
+    `t2lm generate --model=DIR` and `t2lm evaluate --model=DIR` load.
+    """
     from t2lm_jax.train.text2code import export_model
 
-    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")
-    folder = export_model(_require("workdir"), out, overwrite=FLAGS.overwrite)
+    out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")
+    folder = export_model(_require(flag_values, "workdir"), out, overwrite=flag_values.overwrite)
     print(f"wrote model folder {folder}")
 
 
-def _prompts():
+def _prompts(flag_values: flags.FlagValues):
     from t2lm_jax.generate import Prompt, parse_prompts_file
 
-    if FLAGS.prompts:
-        if FLAGS.text or FLAGS.length:
+    texts, lengths = flag_values.text, flag_values.length
+    if flag_values.prompts:
+        if texts or lengths:
             raise T2LMError("give either --prompts or --text/--length, not both")
-        return parse_prompts_file(FLAGS.prompts)
-    if not FLAGS.text:
+        return parse_prompts_file(flag_values.prompts)
+    if not texts:
         raise T2LMError("give the sentences: --text=... --length=FRAMES (repeated, in order) or --prompts=FILE")
-    if len(FLAGS.text) != len(FLAGS.length):
-        raise T2LMError(f"--text was given {len(FLAGS.text)} times but --length {len(FLAGS.length)} times; "
+    if len(texts) != len(lengths):
+        raise T2LMError(f"--text was given {len(texts)} times but --length {len(lengths)} times; "
                         f"every sentence needs its length")
-    return [Prompt(text, frames) for text, frames in zip(FLAGS.text, FLAGS.length)]
+    return [Prompt(text, frames) for text, frames in zip(texts, lengths)]
 
 
-def cmd_generate() -> None:
+def cmd_generate(flag_values: flags.FlagValues) -> None:
+    """One continuous motion from sentences and lengths.
+
+    --text=... --length=FRAMES, repeated, or --prompts=FILE; writes joints.npy, features.npy, segments.json
+    and motion.gif to --out. --model=DIR: a model folder, default the bundled demo model.
+    """
     import time
 
     from t2lm_jax.generate import Generator, check_seed, write_outputs
 
-    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before any work
-    check_seed(FLAGS.seed)
-    prompts = _prompts()
-    sampling = _sampling()
+    out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")  # before any work
+    check_seed(flag_values.seed)
+    prompts = _prompts(flag_values)
+    sampling = _sampling(flag_values)
     started = time.perf_counter()
-    generator = Generator.load(FLAGS.model, sampling=sampling, method=FLAGS.method, blend_frames=FLAGS.blend_frames)
-    motion = generator.generate(prompts, seed=FLAGS.seed)
+    generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method,
+                               blend_frames=flag_values.blend_frames)
+    motion = generator.generate(prompts, seed=flag_values.seed)
     generated = time.perf_counter()
-    folder = write_outputs(motion, out, overwrite=FLAGS.overwrite, gif=FLAGS.gif)
+    folder = write_outputs(motion, out, overwrite=flag_values.overwrite, gif=flag_values.gif)
     for index, segment in enumerate(motion.segments, start=1):
         rounding = "" if segment.frames == segment.requested_frames else (
             f" (asked {segment.requested_frames}, rounded to a multiple of {generator.model.frames_per_code})")
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames{rounding}  "
               f"{segment.text}")
-    files = "joints.npy, features.npy, segments.json" + (", motion.gif" if FLAGS.gif else "")
+    files = "joints.npy, features.npy, segments.json" + (", motion.gif" if flag_values.gif else "")
     print(f"{motion.num_frames} frames ({motion.num_frames / 20:.1f} s at 20 fps), method {motion.method}, "
           f"seed {motion.seed}: {files} in {folder} (model + sampling + decoding {generated - started:.1f} s, "
           f"writing {time.perf_counter() - generated:.1f} s)")
 
 
-def _evaluator():
+def _evaluator(flag_values: flags.FlagValues):
     from t2lm_jax.eval.pretrained import Evaluator, load_evaluator
 
-    official = [FLAGS.evaluator_checkpoint, FLAGS.glove, FLAGS.evaluator_meta]
-    if FLAGS.evaluator and any(official):
+    official = [flag_values.evaluator_checkpoint, flag_values.glove, flag_values.evaluator_meta]
+    if flag_values.evaluator and any(official):
         raise T2LMError("give either --evaluator or --evaluator_checkpoint/--glove/--evaluator_meta, not both")
-    if FLAGS.evaluator == "starter":
+    if flag_values.evaluator == "starter":
         from t2lm_jax.eval.pretrained import STARTER_EVALUATOR_DIR
 
         return load_evaluator(STARTER_EVALUATOR_DIR)
-    if FLAGS.evaluator:
-        return load_evaluator(FLAGS.evaluator)
+    if flag_values.evaluator:
+        return load_evaluator(flag_values.evaluator)
     if not all(official):
         raise T2LMError("--evaluator=DIR is required (or all of --evaluator_checkpoint, --glove, --evaluator_meta)")
     return Evaluator.from_official(*official)
 
 
-def _seeds() -> list[int]:
+def _seeds(flag_values: flags.FlagValues) -> list[int]:
     from t2lm_jax.generate import check_seed
 
     try:
-        seeds = [check_seed(int(seed), "--seeds") for seed in FLAGS.seeds]
+        seeds = [check_seed(int(seed), "--seeds") for seed in flag_values.seeds]
     except ValueError:
-        raise T2LMError(f"--seeds must be comma-separated integers, got {','.join(FLAGS.seeds)}") from None
+        raise T2LMError(f"--seeds must be comma-separated integers, got {','.join(flag_values.seeds)}") from None
     if not seeds:
         raise T2LMError("--seeds: give at least one seed")
     return seeds
 
 
-def _sampling():
+def _sampling(flag_values: flags.FlagValues):
     from t2lm_jax.sampler import SamplingConfig
 
-    return SamplingConfig(method="greedy" if FLAGS.greedy else "sample", temperature=FLAGS.temperature,
-                          top_k=FLAGS.top_k, top_p=FLAGS.top_p)
+    return SamplingConfig(method="greedy" if flag_values.greedy else "sample", temperature=flag_values.temperature,
+                          top_k=flag_values.top_k, top_p=flag_values.top_p)
 
 
-def cmd_evaluate_families() -> None:
+def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
     """--protocol=families: text following of --prompts and/or, with --data, the detectors' calibration."""
     from t2lm_jax.eval import families
     from t2lm_jax.files import staged_folder
 
-    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")
+    out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")
     for name in ("evaluator", "evaluator_checkpoint", "glove", "evaluator_meta"):
-        if FLAGS[name].present:
+        if flag_values[name].present:
             raise T2LMError(f"--{name} does not apply to --protocol=families")
-    if FLAGS["split"].present and not FLAGS.data:
+    data, prompts = flag_values.data, flag_values.prompts
+    if flag_values["split"].present and not data:
         raise T2LMError("--split applies to the calibration table, which needs --data")
-    if not FLAGS.prompts:
-        if not FLAGS.data:
+    if not prompts:
+        if not data:
             raise T2LMError("--prompts is required (or --data alone for the detectors' calibration table)")
         for name in ("model", "seeds"):
-            if FLAGS[name].present:
+            if flag_values[name].present:
                 raise T2LMError(f"--{name} applies to the text-following run, which needs --prompts")
-    streams = families.load_prompt_streams(FLAGS.prompts) if FLAGS.prompts else None
-    seeds = _seeds()
-    sampling = _sampling()
+    streams = families.load_prompt_streams(prompts) if prompts else None
+    seeds = _seeds(flag_values)
+    sampling = _sampling(flag_values)
     generator = None
     if streams is not None:
         from t2lm_jax.generate import Generator
 
-        generator = Generator.load(FLAGS.model, sampling=sampling, method=FLAGS.method)
+        generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method)
         families.check_stream_lengths(generator, streams)
-    split = FLAGS.split if FLAGS["split"].present else "test"
-    calibration = families.calibrate(FLAGS.data, split) if FLAGS.data else None
+    split = flag_values.split if flag_values["split"].present else "test"
+    calibration = families.calibrate(data, split) if data else None
     results, parts = None, []
     if streams is not None:
         results = families.text_following(generator, streams, seeds=seeds)
-        results.update(model=FLAGS.model or "bundled demo model", prompts=FLAGS.prompts)
+        results.update(model=flag_values.model or "bundled demo model", prompts=prompts)
         parts.append(families.text_following_markdown(
-            results, title=f"Text following of {results['model']} on {FLAGS.prompts}"))
+            results, title=f"Text following of {results['model']} on {prompts}"))
     if calibration is not None:
         parts.append(families.calibration_markdown(calibration))
-    with staged_folder(out, FLAGS.overwrite, what="--out") as staging:
+    with staged_folder(out, flag_values.overwrite, what="--out") as staging:
         payload = {"text_following": results, "calibration": calibration}
         (staging / "results.json").write_text(families.to_json_text(payload))
         (staging / "results.md").write_text("\n".join(parts))
@@ -317,92 +332,189 @@ def cmd_evaluate_families() -> None:
     if calibration is not None:
         rows = calibration["families"]
         recalls = [rows[f]["recall"] for f in rows if rows[f]["motions"]]
-        print(f"calibration on {FLAGS.data} ({split}): {calibration['motions']} motions, lowest family recall "
+        print(f"calibration on {data} ({split}): {calibration['motions']} motions, lowest family recall "
               f"{100 * min(recalls):.1f} %")
     print(f"wrote {out / 'results.md'} and {out / 'results.json'}")
 
 
-def cmd_evaluate() -> None:
-    protocols = set(FLAGS.protocol)
+def cmd_evaluate(flag_values: flags.FlagValues) -> None:
+    """The single-action (Guo et al.), long-term (T2LM) or text-following protocol for a model folder.
+
+    --model=DIR (default the demo model) with an evaluator folder (--evaluator=DIR, from `t2lm train
+    --config=evaluator`, or 'starter') or the official one (--evaluator_checkpoint=finest.tar --glove=DIR
+    --evaluator_meta=DIR) on --data=DIR --split=test; writes --out=DIR/results.md and results.json.
+    --protocol=families --prompts=FILE [--seeds=0,1]: the text-following protocol (t2lm_jax.eval.families:
+    every prompt stream generated per seed, each sentence judged by the family detectors); with --data=DIR
+    also the detectors' calibration on its --split.
+    """
+    protocols = set(flag_values.protocol)
     if "families" in protocols:
         if protocols != {"families"}:
-            raise T2LMError(f"--protocol=families runs alone, got {','.join(FLAGS.protocol)}")
-        cmd_evaluate_families()
+            raise T2LMError(f"--protocol=families runs alone, got {','.join(flag_values.protocol)}")
+        cmd_evaluate_families(flag_values)
         return
-    if FLAGS["seeds"].present:
+    if flag_values["seeds"].present:
         raise T2LMError("--seeds applies to --protocol=families only (the other protocols use --seed)")
     from t2lm_jax.data.humanml3d import HumanML3DDataset
     from t2lm_jax.decode import LONG_TERM_METHODS
     from t2lm_jax.eval.protocol import long_term_protocol, single_action_protocol, write_report
     from t2lm_jax.generate import Generator, check_seed
 
-    out = check_output_folder(_require("out"), FLAGS.overwrite, "--out")  # before minutes of work
-    check_seed(FLAGS.seed)
+    out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")  # before minutes of work
+    check_seed(flag_values.seed)
     if not protocols or protocols - {"single", "long"}:
         raise T2LMError(f"--protocol must list single and/or long, or be families alone, got "
-                        f"{','.join(FLAGS.protocol)}")
-    if set(FLAGS.methods) - set(LONG_TERM_METHODS) or not FLAGS.methods:
-        raise T2LMError(f"--methods must list some of {','.join(LONG_TERM_METHODS)}, got {','.join(FLAGS.methods)}")
+                        f"{','.join(flag_values.protocol)}")
+    methods = flag_values.methods
+    if set(methods) - set(LONG_TERM_METHODS) or not methods:
+        raise T2LMError(f"--methods must list some of {','.join(LONG_TERM_METHODS)}, got {','.join(methods)}")
     for name in ("replications", "streams"):
-        if FLAGS[name].value < 1:
-            raise T2LMError(f"--{name} must be >= 1, got {FLAGS[name].value}")
-    if FLAGS.mm_texts < 0:
-        raise T2LMError(f"--mm_texts must be >= 0, got {FLAGS.mm_texts}")
-    split = FLAGS.split if FLAGS["split"].present else "test"
-    dataset = HumanML3DDataset(_require("data"), split=split, normalize=False)
-    evaluator = _evaluator()
-    generator = Generator.load(FLAGS.model, sampling=_sampling(), blend_frames=FLAGS.blend_frames)
-    results = {"data": str(dataset.root), "split": split, "model": FLAGS.model or "bundled demo model",
-               "evaluator": FLAGS.evaluator or FLAGS.evaluator_checkpoint, "seed": FLAGS.seed}
+        if flag_values[name].value < 1:
+            raise T2LMError(f"--{name} must be >= 1, got {flag_values[name].value}")
+    if flag_values.mm_texts < 0:
+        raise T2LMError(f"--mm_texts must be >= 0, got {flag_values.mm_texts}")
+    split = flag_values.split if flag_values["split"].present else "test"
+    dataset = HumanML3DDataset(_require(flag_values, "data"), split=split, normalize=False)
+    evaluator = _evaluator(flag_values)
+    generator = Generator.load(flag_values.model, sampling=_sampling(flag_values),
+                               blend_frames=flag_values.blend_frames)
+    seed = flag_values.seed
+    results = {"data": str(dataset.root), "split": split, "model": flag_values.model or "bundled demo model",
+               "evaluator": flag_values.evaluator or flag_values.evaluator_checkpoint, "seed": seed}
     if "single" in protocols:
-        results["single"] = single_action_protocol(generator, evaluator, dataset, replications=FLAGS.replications,
-                                                   seed=FLAGS.seed, mm_texts=FLAGS.mm_texts)
+        results["single"] = single_action_protocol(generator, evaluator, dataset,
+                                                   replications=flag_values.replications, seed=seed,
+                                                   mm_texts=flag_values.mm_texts)
     if "long" in protocols:
-        results["long"] = long_term_protocol(generator, evaluator, dataset, num_streams=FLAGS.streams,
-                                             methods=FLAGS.methods, seed=FLAGS.seed)
+        results["long"] = long_term_protocol(generator, evaluator, dataset, num_streams=flag_values.streams,
+                                             methods=methods, seed=seed)
     folder = write_report(results, out, title=f"Evaluation of {results['model']} on {dataset.root} ({split})",
-                          overwrite=FLAGS.overwrite)
+                          overwrite=flag_values.overwrite)
     print((folder / "results.md").read_text())
 
 
-COMMANDS: dict[str, Callable[[], None]] = {"prepare": cmd_prepare, "info": cmd_info, "train": cmd_train,
-                                           "export": cmd_export, "generate": cmd_generate,
-                                           "evaluate": cmd_evaluate}
+COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepare, "info": cmd_info,
+                                                           "train": cmd_train, "export": cmd_export,
+                                                           "generate": cmd_generate, "evaluate": cmd_evaluate}
+COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
+    "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror"),
+    "info": ("data", "split", "min_motion_len"),
+    "train": ("config", "workdir"),
+    "export": ("workdir", "out", "overwrite"),
+    "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
+                 *SAMPLING_FLAGS, "gif"),
+    "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",
+                 "evaluator_meta", "protocol", "seed", "replications", "mm_texts", "streams", "methods",
+                 "blend_frames", *SAMPLING_FLAGS, "prompts", "seeds", "method"),
+}
+HELP_ARGS = ("--help", "-help", "-h")
+
+
+def command_flags(command: str, argv: Sequence[str] = ()) -> flags.FlagValues:
+    """A fresh FlagValues with the flags of `command` at their defaults; `argv` is the command line it will
+    parse (train's --config reads its overrides there)."""
+    flag_values = flags.FlagValues()
+    for name in COMMAND_FLAGS[command]:
+        if name == "config":
+            define_config_flag(flag_values, argv)
+        else:
+            FLAG_DEFINITIONS[name](flag_values=flag_values)
+    return flag_values
+
+
+def usage() -> str:
+    """`t2lm --help`: the commands, one line each."""
+    lines = ["usage: t2lm COMMAND --flag=value ...", "",
+             "Long-term 3-D human motion from a stream of sentences (T2LM, JAX/Flax).", "", "commands:"]
+    width = max(map(len, COMMANDS))
+    for name, command in COMMANDS.items():
+        summary = (inspect.getdoc(command) or "").split("\n", 1)[0]
+        lines.append(f"  {name:<{width}}  {summary}")
+    lines += ["", "t2lm COMMAND --help lists the flags of a command; t2lm --version prints the version."]
+    return "\n".join(lines) + "\n"
+
+
+def command_help(command: str) -> str:
+    """`t2lm CMD --help`: what the command does, then its flags with their help texts and defaults."""
+    lines = [f"usage: t2lm {command} --flag=value ...", "", inspect.getdoc(COMMANDS[command]) or "", "", "flags:"]
+    flag_values = command_flags(command)
+    for name in COMMAND_FLAGS[command]:
+        flag = flag_values[name]
+        lines.append(flags.text_wrap(f"--{'[no]' if flag.boolean else ''}{name}: {flag.help}", indent="    ",
+                                     firstline_indent="  "))
+        if flag.default is not None:
+            lines.append(flags.text_wrap(f"(default: {flag.default_as_str})", indent="    "))
+    return "\n".join(lines) + "\n"
+
+
+def version() -> str:
+    import t2lm_jax
+
+    return t2lm_jax.__version__
+
+
+def _not_a_flag_of(command: str, name: str) -> str:
+    """The message for a flag `command` does not take: whose flag it is, or that it is nobody's."""
+    if name.startswith("config.") and "config" in COMMAND_FLAGS[command]:
+        return f"--{name}: give --config=FILE:ARG before its overrides"
+    for candidate in (name.split(".", 1)[0], name[2:] if name.startswith("no") else None):  # --noFLAG: a bool
+        owners = [other for other, names in COMMAND_FLAGS.items() if candidate in names]
+        if owners and command not in owners:
+            return f"--{name} is a flag of {', '.join(owners)}, not of {command} (t2lm {command} --help)"
+    return f"unknown flag --{name} for {command} (t2lm {command} --help lists its flags)"
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Parses flags, runs one command; returns the exit code (2 for user errors)."""
-    argv = list(sys.argv if argv is None else argv)
-    global FLAGS
-    FLAGS = define_flags()  # each call starts from the defaults
-    saved_argv, sys.argv = sys.argv, argv  # ml_collections finds --config.* overrides in sys.argv
+    """Parses the command's flags, runs it; returns the exit code (2 for user errors)."""
+    args = list(sys.argv if argv is None else argv)[1:]
+    commands = ", ".join(COMMANDS)
+    if not args:
+        print(usage(), end="", file=sys.stderr)
+        return 2
+    if args[0] in HELP_ARGS:
+        print(usage(), end="")
+        return 0
+    if args[0] == "--version":
+        print(f"t2lm_jax {version()}")
+        return 0
+    command = args[0]
+    if command not in COMMANDS:
+        where = " before the flags" if command.startswith("-") else ""
+        print(f"t2lm: error: expected one command ({commands}){where}, got {command}", file=sys.stderr)
+        return 2
+    flag_args = args[1:args.index("--")] if "--" in args else args[1:]
+    if any(arg in HELP_ARGS for arg in flag_args):
+        print(command_help(command), end="")
+        return 0
+    prefix = f"t2lm {command}: error:"
+    command_argv = [f"t2lm {command}", *args[1:]]
+    flag_values = command_flags(command, command_argv)
     try:
-        rest = FLAGS(argv)
+        rest = flag_values(command_argv)
+    except flags.UnrecognizedFlagError as error:
+        print(f"{prefix} {_not_a_flag_of(command, error.flagname)}", file=sys.stderr)
+        return 2
     except (KeyError, AttributeError) as error:  # ml_collections: an override names no config field
-        overrides = [arg.split("=", 1)[0] for arg in argv if arg.startswith("--config.")]
-        print(f"t2lm: error: {' '.join(overrides) or 'a --config override'}: no such config field ({error})",
+        overrides = [arg.split("=", 1)[0] for arg in command_argv if arg.startswith("--config.")]
+        print(f"{prefix} {' '.join(overrides) or 'a --config override'}: no such config field ({error})",
               file=sys.stderr)
         return 2
     except Exception as error:  # flag parsing is user input (absl and ml_collections config errors)
-        print(f"t2lm: error: {_one_line(error)}", file=sys.stderr)
+        print(f"{prefix} {_one_line(error)}", file=sys.stderr)
         return 2
-    finally:
-        sys.argv = saved_argv
-    commands = ", ".join(COMMANDS)
-    if len(rest) != 2 or rest[1] not in COMMANDS:
-        given = " ".join(rest[1:]) or "nothing"
-        print(f"t2lm: error: expected one command ({commands}), got {given}", file=sys.stderr)
+    if len(rest) > 1:
+        print(f"{prefix} unexpected argument {' '.join(rest[1:])} (flags are --name=value)", file=sys.stderr)
         return 2
     try:
-        COMMANDS[rest[1]]()
+        COMMANDS[command](flag_values)
     except T2LMError as error:
-        print(f"t2lm {rest[1]}: error: {error}", file=sys.stderr)
+        print(f"{prefix} {error}", file=sys.stderr)
         return 2
     except NonFiniteError as error:
-        print(f"t2lm {rest[1]}: error: {error}", file=sys.stderr)
+        print(f"{prefix} {error}", file=sys.stderr)
         return error.exit_code
     except TrainingStopped as stop:
-        print(f"t2lm {rest[1]}: {stop}", file=sys.stderr)
+        print(f"t2lm {command}: {stop}", file=sys.stderr)
         return stop.exit_code
     return 0
 

@@ -1,9 +1,13 @@
-"""The `t2lm` entry point: prepare the starter corpus or a real-mocap folder, read it back, and clear
-errors (exit 2, one line, nothing written)."""
+"""The `t2lm` entry point: prepare the starter corpus or a real-mocap folder, read it back, clear errors
+(exit 2, one line, nothing written), the help of the commands and of each command, and per-command flags."""
+
+import shlex
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import t2lm_jax
 from t2lm_jax import cli
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.motion import features_to_joints
@@ -49,8 +53,11 @@ def test_prepare_writes_a_readable_folder(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv,message",
     [
-        (["t2lm"], "expected one command"),
         (["t2lm", "bogus"], "expected one command"),
+        (["t2lm", "--out=OUT/moonwalk", "prepare"], "expected one command (prepare, info, train, export, generate, "
+                                                    "evaluate) before the flags"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "extra"], "unexpected argument extra"),
+        (["t2lm", "train", "--config.model.width=8"], "give --config=FILE:ARG before its overrides"),
         (["t2lm", "train"], "--config is required"),
         (["t2lm", "prepare"], "--out is required"),
         (["t2lm", "prepare", "--no-such-flag"], "no-such-flag"),
@@ -114,3 +121,84 @@ def test_train_finds_the_packaged_configs_from_any_folder_and_reads_paths(tmp_pa
     assert not (tmp_path / "run4").exists()
     assert load_config("t2m", "tiny") == t2m.get_config("tiny")
     assert load_config(CONFIG_DIR / "vqvae.py", "paper") == vqvae.get_config("paper") == vqvae.get_config()
+
+
+def test_help_lists_the_commands_and_no_command_prints_it_on_stderr(capsys):
+    assert cli.main(["t2lm", "--help"]) == 0
+    printed = capsys.readouterr()
+    assert printed.out.startswith("usage: t2lm COMMAND") and not printed.err
+    for line in ("  prepare   Write a HumanML3D-layout dataset folder and print its summary.",
+                 "  train     Train a stage (VQ-VAE, text-to-code or evaluator) from an ml_collections config.",
+                 "  generate  One continuous motion from sentences and lengths."):
+        assert line in printed.out.splitlines()
+    assert "t2lm COMMAND --help" in printed.out
+    assert cli.main(["t2lm"]) == 2
+    assert capsys.readouterr().err == printed.out
+    assert cli.main(["t2lm", "-h"]) == 0 and capsys.readouterr().out == printed.out
+
+
+def test_version(capsys):
+    assert cli.main(["t2lm", "--version"]) == 0
+    assert capsys.readouterr().out == f"t2lm_jax {t2lm_jax.__version__}\n"
+
+
+@pytest.mark.parametrize("command", list(cli.COMMANDS))
+def test_each_command_help_lists_its_own_flags(command, capsys):
+    assert cli.main(["t2lm", command, "--help"]) == 0
+    printed = capsys.readouterr()
+    assert printed.out.startswith(f"usage: t2lm {command} --flag=value") and not printed.err
+    lines = printed.out.splitlines()
+    own = set(cli.COMMAND_FLAGS[command])
+    listed = {line.split(":")[0].strip().replace("[no]", "")[2:] for line in lines if line.startswith("  --")}
+    assert listed == own, (command, listed ^ own)
+    assert {name for names in cli.COMMAND_FLAGS.values() for name in names} == set(cli.FLAG_DEFINITIONS) | {"config"}
+
+
+def test_command_help_shows_help_texts_and_defaults_and_wins_over_other_flags(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert cli.main(["t2lm", "generate", "--text=a person walks.", "--length=60", f"--out={out}", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("usage: t2lm generate --flag=value ...\n\nOne continuous motion from sentences and lengths.")
+    assert "  --method: <concat|independent|blend|transition>: How the sentences' codes" in text
+    assert "(default: 'concat')" in text and "  --[no]gif: Also write motion.gif." in text
+    assert "--workdir" not in text and "--replications" not in text and not out.exists()
+    assert cli.main(["t2lm", "train", "--help"]) == 0
+    assert "--config.model.width=128" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args,flag",
+    [
+        (["generate", "--text=a person walks.", "--length=60", "--out=OUT", "--workdir=x"], "--workdir"),
+        (["generate", "--text=a person walks.", "--length=60", "--out=OUT", "--replications=3"], "--replications"),
+        (["evaluate", "--data=OUT", "--evaluator=starter", "--out=OUT", "--text=a"], "--text"),
+        (["prepare", "--out=OUT", "--model=m"], "--model"),
+        (["export", "--workdir=w", "--out=OUT", "--config.model.width=8"], "--config.model.width"),
+        (["train", "--config=vqvae:tiny", "--workdir=OUT", "--nooverwrite"], "--nooverwrite"),
+        (["info", "--data=OUT", "--nogif"], "--nogif"),
+    ],
+)
+def test_a_flag_of_another_command_is_refused_before_any_work(tmp_path, capsys, args, flag):
+    out = tmp_path / "never"
+    command = args[0]
+    assert cli.main(["t2lm", *[arg.replace("OUT", str(out)) for arg in args]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"t2lm {command}: error: {flag} is a flag of "), err
+    assert f"not of {command}" in err and not out.exists()
+
+
+def test_a_flag_of_no_command_is_named_with_the_command(capsys):
+    assert cli.main(["t2lm", "generate", "--text=a", "--length=60", "--out=x", "--outt=y"]) == 2
+    assert capsys.readouterr().err == "t2lm generate: error: unknown flag --outt for generate (t2lm generate --help " \
+                                      "lists its flags)\n"
+
+
+def test_the_readme_first_command_parses():
+    """The `t2lm_jax.cli generate ...` part of the README's first command parses as generate's flags."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    first = [line for line in text.split("```bash", 1)[1].split("```", 1)[0].splitlines() if line.strip()][0]
+    generate = shlex.split([part for part in first.split("&&") if "t2lm_jax.cli generate" in part][0])
+    argv = ["t2lm generate"] + generate[generate.index("generate") + 1:]
+    flag_values = cli.command_flags("generate", argv)
+    assert flag_values(argv) == ["t2lm generate"]
+    assert len(flag_values.text) == len(flag_values.length) == 3 and flag_values.out and flag_values.overwrite

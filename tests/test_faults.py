@@ -404,10 +404,10 @@ def test_signals_save_the_current_step_and_exit_cleanly(tmp_path, sig, code):
 
 
 def test_cli_exit_codes_for_stopped_and_non_finite_runs(monkeypatch, capsys):
-    def stopped():
+    def stopped(flag_values):
         raise TrainingStopped(signal.SIGTERM, 12, "SIGTERM: saved step 12 to /w/checkpoints")
 
-    def nan():
+    def nan(flag_values):
         raise NonFiniteError("step 3: loss is nan (not finite)")
 
     monkeypatch.setitem(cli.COMMANDS, "train", stopped)
