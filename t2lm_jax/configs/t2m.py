@@ -56,32 +56,16 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.train = common.train(150_000, log_every=100)
 
     if arg == "tiny":
-        config.data.batch_size = 16
-        config.data.val_items = 64
+        config.data.update(batch_size=16, val_items=64)
         config.codes.offsets = (0,)
-        config.model.width = 32
-        config.model.h1_layers = 1
-        config.model.h2_layers = 1
-        config.model.num_heads = 4
-        config.model.mlp_dim = 64
-        config.optim.lr = 1e-3
-        config.optim.warmup_steps = 10
-        config.optim.decay_steps = (80,)
-        config.train.total_steps = 100
-        config.train.log_every = 20
-        config.train.eval_every = 50
-        config.train.checkpoint_every = 50
+        config.model.update(width=32, h1_layers=1, h2_layers=1, num_heads=4, mlp_dim=64)
+        config.optim.update(lr=1e-3, warmup_steps=10, decay_steps=(80,))
+        config.train.update(total_steps=100, log_every=20, eval_every=50, checkpoint_every=50)
     elif arg == "demo":
         config.text.tokens = 32  # every starter caption fits (the longest has 29 MiniLM tokens)
         config.data.batch_size = 64
-        config.model.width = 128
-        config.model.num_heads = 8
-        config.model.mlp_dim = 512
-        config.optim.lr = 5e-4
-        config.optim.warmup_steps = 200
-        config.optim.decay_steps = (2_750, 4_500)
-        config.train.total_steps = 5_500
-        config.train.eval_every = 1_000
-        config.train.checkpoint_every = 500
-        config.train.keep = 16  # every checkpoint: earlier steps can be exported and compared
+        config.model.update(width=128, num_heads=8, mlp_dim=512)
+        config.optim.update(lr=5e-4, warmup_steps=200, decay_steps=(2_750, 4_500))
+        # keep: every checkpoint, so that earlier steps can be exported and compared
+        config.train.update(total_steps=5_500, eval_every=1_000, checkpoint_every=500, keep=16)
     return config

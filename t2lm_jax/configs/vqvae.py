@@ -68,30 +68,16 @@ def get_config(arg: str = "paper") -> ml_collections.ConfigDict:
     config.train = common.train(300_000, log_every=100)
 
     if arg == "tiny":
-        config.data.batch_size = 32
-        config.data.val_items = 64
-        config.model.width = 64
-        config.model.code_dim = 64
-        config.model.depth = 2
+        config.data.update(batch_size=32, val_items=64)
+        config.model.update(width=64, code_dim=64, depth=2)
         config.quantizer.codebook_size = 64
-        config.optim.lr = 1e-3
-        config.optim.warmup_steps = 50
-        config.optim.decay_steps = (800,)
-        config.train.total_steps = 1000
-        config.train.log_every = 50
-        config.train.eval_every = 250
-        config.train.checkpoint_every = 250
+        config.optim.update(lr=1e-3, warmup_steps=50, decay_steps=(800,))
+        config.train.update(total_steps=1000, log_every=50, eval_every=250, checkpoint_every=250)
     elif arg == "demo":
-        config.data.batch_size = 64
-        config.data.val_items = 64
-        config.model.width = 128
-        config.model.code_dim = 128
+        config.data.update(batch_size=64, val_items=64)
+        config.model.update(width=128, code_dim=128)
         config.loss.pose = 200.0  # without it one-arm motions decode with both arms hanging
         config.loss.trajectory = 1.0  # without it turns decode short (360 degrees as about 310)
-        config.optim.lr = 5e-4
-        config.optim.warmup_steps = 200
-        config.optim.decay_steps = (4_500,)
-        config.train.total_steps = 6_000
-        config.train.eval_every = 1_000
-        config.train.checkpoint_every = 500
+        config.optim.update(lr=5e-4, warmup_steps=200, decay_steps=(4_500,))
+        config.train.update(total_steps=6_000, eval_every=1_000, checkpoint_every=500)
     return config
