@@ -34,7 +34,7 @@ sys.path.insert(0, str(REPO))
 from t2lm_jax.configs import vqvae as vqvae_configs  # noqa: E402
 from t2lm_jax.data.humanml3d import HumanML3DDataset  # noqa: E402
 from t2lm_jax.eval import metrics as m  # noqa: E402
-from t2lm_jax.eval.pretrained import STARTER_EVALUATOR_DIR, load_evaluator  # noqa: E402
+from t2lm_jax.evaluator.pretrained import STARTER_EVALUATOR_DIR, load_evaluator  # noqa: E402
 from t2lm_jax.eval.protocol import GroundTruthWindows, decode_stream, long_term_scores  # noqa: E402
 from t2lm_jax.motion.representation import features_to_joints  # noqa: E402
 from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402

@@ -141,12 +141,12 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
         print(summary.table())
         return
     _only_for(flag_values, "deepmimic", ["clips", "mirror"])
-    from t2lm_jax.data import starter_corpus
+    from t2lm_jax import corpus
 
-    size = starter_corpus.DEFAULT_SIZE if flag_values.size is None else flag_values.size
-    transitions = starter_corpus.DEFAULT_TRANSITIONS if flag_values.transitions is None else flag_values.transitions
-    summary = starter_corpus.build_starter_corpus(out, seed=flag_values.seed, size=size, transitions=transitions,
-                                                  overwrite=flag_values.overwrite)
+    size = corpus.DEFAULT_SIZE if flag_values.size is None else flag_values.size
+    transitions = corpus.DEFAULT_TRANSITIONS if flag_values.transitions is None else flag_values.transitions
+    summary = corpus.build_starter_corpus(out, seed=flag_values.seed, size=size, transitions=transitions,
+                                          overwrite=flag_values.overwrite)
     print(summary.table())
 
 
@@ -248,13 +248,13 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
 
 
 def _evaluator(flag_values: flags.FlagValues):
-    from t2lm_jax.eval.pretrained import Evaluator, load_evaluator
+    from t2lm_jax.evaluator.pretrained import Evaluator, load_evaluator
 
     official = [flag_values.evaluator_checkpoint, flag_values.glove, flag_values.evaluator_meta]
     if flag_values.evaluator and any(official):
         raise T2LMError("give either --evaluator or --evaluator_checkpoint/--glove/--evaluator_meta, not both")
     if flag_values.evaluator == "starter":
-        from t2lm_jax.eval.pretrained import STARTER_EVALUATOR_DIR
+        from t2lm_jax.evaluator.pretrained import STARTER_EVALUATOR_DIR
 
         return load_evaluator(STARTER_EVALUATOR_DIR)
     if flag_values.evaluator:

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from t2lm_jax.data import humanml3d as hml
-from t2lm_jax.data import starter_corpus as sc
-from t2lm_jax.data.procedural import captions as caps
-from t2lm_jax.data.procedural.body import ActionSample, Body
+from t2lm_jax.corpus import build as sc
+from t2lm_jax.corpus import captions as caps
+from t2lm_jax.corpus.body import ActionSample, Body
 from test_starter_corpus import COUNT_WORDS, SIDE_WORDS, expected_words, grid_params, parse_angle  # noqa: F401
 
 SIDE_KEYS = ("side", "hand", "foot", "leg", "arms", "turn_side")

@@ -83,9 +83,9 @@ def test_bundled_starter_evaluator_matches_captions_to_their_motions(tmp_path):
     """The shipped starter-corpus evaluator retrieves the true motion of a caption far above chance on a
     freshly generated corpus it never saw (seed 11)."""
     from t2lm_jax.data.humanml3d import HumanML3DDataset
-    from t2lm_jax.data.starter_corpus import build_starter_corpus
+    from t2lm_jax.corpus.build import build_starter_corpus
     from t2lm_jax.eval.metrics import r_precision
-    from t2lm_jax.eval.pretrained import STARTER_EVALUATOR_DIR, load_evaluator
+    from t2lm_jax.evaluator.pretrained import STARTER_EVALUATOR_DIR, load_evaluator
 
     root = tmp_path / "starter"
     build_starter_corpus(root, seed=11, size=64, transitions=0, deepmimic=False, progress=False)

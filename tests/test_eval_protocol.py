@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from t2lm_jax.data.humanml3d import HumanML3DDataset
-from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval import metrics as m
 from t2lm_jax.eval.protocol import long_term_protocol, markdown_report, protocol_key, protocol_prompts, \

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.eval import convert
-from t2lm_jax.eval.evaluator import EvaluatorConfig, embed_motions, embed_texts, init_evaluator, parameter_shapes
-from t2lm_jax.eval.word_vectors import POS_CATEGORIES, VIP_WORDS, WordVectorizer, pos_category
+from t2lm_jax.evaluator import convert
+from t2lm_jax.evaluator.model import EvaluatorConfig, embed_motions, embed_texts, init_evaluator, parameter_shapes
+from t2lm_jax.evaluator.word_vectors import POS_CATEGORIES, VIP_WORDS, WordVectorizer, pos_category
 
 SMALL = EvaluatorConfig(dim_movement_enc_hidden=24, dim_movement_latent=20, dim_motion_hidden=28,
                         dim_coemb_hidden=12, dim_text_hidden=16, dim_word=10)

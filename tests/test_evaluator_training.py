@@ -13,11 +13,11 @@ import pytest
 
 from t2lm_jax import cli
 from t2lm_jax.data.humanml3d import HumanML3DDataset, evaluator_std, read_mean_std
-from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.eval.evaluator import EvaluatorConfig
-from t2lm_jax.eval.pretrained import Evaluator, load_evaluator
-from t2lm_jax.eval.static_vectors import (
+from t2lm_jax.evaluator.model import EvaluatorConfig
+from t2lm_jax.evaluator.pretrained import Evaluator, load_evaluator
+from t2lm_jax.evaluator.static_vectors import (
     caption_vocabulary,
     default_minilm_encoder,
     load_word_vectors,
@@ -26,8 +26,8 @@ from t2lm_jax.eval.static_vectors import (
     save_word_vectors,
     word_vectorizer_for,
 )
-from t2lm_jax.eval.word_vectors import WordVectorizer
-from t2lm_jax.train import evaluator as stage
+from t2lm_jax.evaluator.word_vectors import WordVectorizer
+from t2lm_jax.evaluator import training as stage
 from t2lm_jax.train.checkpoint import read_checkpoint
 
 CONFIG = "evaluator.py:tiny"  # the packaged config file, found from any working directory

@@ -12,8 +12,8 @@ import pytest
 import scipy.signal
 
 from t2lm_jax import cli
-from t2lm_jax.data.procedural import families as registry
-from t2lm_jax.data.starter_corpus import family_cycle, generate_procedural
+from t2lm_jax.corpus import families as registry
+from t2lm_jax.corpus.build import family_cycle, generate_procedural
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval import families as F
 from t2lm_jax.motion.skeleton import T2M_SKELETON

@@ -534,7 +534,7 @@ def test_output_folders_that_are_not_writable(tmp_path, monkeypatch):
 
 
 def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, capsys):
-    from t2lm_jax.data.starter_corpus import build_starter_corpus
+    from t2lm_jax.corpus.build import build_starter_corpus
 
     root = tmp_path / "starter"
     build_starter_corpus(root, seed=3, size=16, transitions=0, deepmimic=False, progress=False)

@@ -1,4 +1,4 @@
-"""In-place / upper-body procedural families (t2lm_jax/data/procedural/gestures.py, contract FAMILIES.md)."""
+"""In-place / upper-body procedural families (t2lm_jax/corpus/gestures.py, contract FAMILIES.md)."""
 
 import functools
 
@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.signal import find_peaks
 
-from t2lm_jax.data.procedural.body import (
+from t2lm_jax.corpus.body import (
     FPS, HEAD, L_ANKLE, L_FOOT, L_SHOULDER, L_WRIST, NECK, PELVIS, R_ANKLE, R_FOOT, R_SHOULDER, R_WRIST,
     SPINE3, Body, realize,
 )
-from t2lm_jax.data.procedural.gestures import FAMILIES
+from t2lm_jax.corpus.gestures import FAMILIES
 from t2lm_jax.motion import canonical_joints, features_to_joints, joints_to_features
 
 CONTRACT = {

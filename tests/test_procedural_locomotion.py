@@ -6,8 +6,8 @@ import functools
 import numpy as np
 import pytest
 
-from t2lm_jax.data.procedural import locomotion
-from t2lm_jax.data.procedural.body import Body, realize
+from t2lm_jax.corpus import locomotion
+from t2lm_jax.corpus.body import Body, realize
 from t2lm_jax.motion import canonical_joints, features_to_joints, joints_to_features
 
 FAMILIES = sorted(locomotion.FAMILIES)

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from t2lm_jax.data.starter_corpus import generate_procedural
+from t2lm_jax.corpus.build import generate_procedural
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval.reconstruction import FAMILY_ERROR_KEYS, family_reconstruction, joint_errors, reconstruction_markdown
 from t2lm_jax.motion.representation import FeatureLayout, features_to_joints, joints_to_features

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from t2lm_jax.data import humanml3d as hml
-from t2lm_jax.data import starter_corpus as sc
-from t2lm_jax.data.procedural import captions as caps
-from t2lm_jax.data.procedural.body import ActionSample
+from t2lm_jax.corpus import build as sc
+from t2lm_jax.corpus import captions as caps
+from t2lm_jax.corpus.body import ActionSample
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion import canonical_joints, features_to_joints
 

@@ -11,8 +11,9 @@ import pytest
 from t2lm_jax import cli
 from t2lm_jax.configs import t2m as t2m_configs
 from t2lm_jax.configs import vqvae as vqvae_configs
+from t2lm_jax.data.codes import CodeSet, encode_windows
 from t2lm_jax.data.humanml3d import HumanML3DDataset
-from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import MANIFEST, staged_folder
 from t2lm_jax.generate import Generator, Prompt, parse_prompts_file, write_outputs
@@ -74,8 +75,8 @@ def test_training_lowers_the_loss_and_validates(runs):
 def test_codes_equal_one_window_at_a_time_encoding_with_mirrored_captions(runs):
     run = stage.load_vqvae_run(runs["vqvae"])
     dataset = HumanML3DDataset(runs["root"], split="train", normalize=False)
-    codes, lengths, captions = stage.encode_dataset(run, dataset, offsets=(0, 2), mirror=True,
-                                                    max_frames=MAX_FRAMES, progress=False)
+    codes, lengths, captions = encode_windows(dataset, run, offsets=(0, 2), mirror=True, max_frames=MAX_FRAMES,
+                                              progress=False)
     # The documented window order: entries, then (plain, mirrored), then offsets.
     expected_windows = []
     for index, entry in enumerate(dataset.entries):
@@ -104,7 +105,7 @@ def test_codes_equal_one_window_at_a_time_encoding_with_mirrored_captions(runs):
 
 def test_code_set_is_reused_and_batches_are_pure_functions_of_seed_and_step(runs, caplog):
     path = runs["t2m"] / "codes_train.npz"
-    code_set = stage.CodeSet.load(path)
+    code_set = CodeSet.load(path)
     assert code_set.meta["offsets"] == [0, 2] and code_set.meta["mirror"] is True
     assert code_set.text_emb.shape == (len(code_set.texts), 384)
     np.testing.assert_allclose(np.linalg.norm(code_set.text_emb, axis=1), 1.0, atol=1e-5)  # MiniLM is L2-normed
@@ -131,7 +132,7 @@ def test_code_set_is_reused_and_batches_are_pure_functions_of_seed_and_step(runs
     mtime = path.stat().st_mtime_ns
     config = runs["config"]
     config.train.total_steps = 70
-    with caplog.at_level("INFO", logger="t2lm_jax.train"):
+    with caplog.at_level("INFO", logger="t2lm_jax"):
         state = stage.train_and_evaluate(config, runs["t2m"])
     assert int(state.step) == 70 and path.stat().st_mtime_ns == mtime
     assert any("reusing" in message for message in caplog.messages)

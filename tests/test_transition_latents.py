@@ -12,7 +12,7 @@ import pytest
 from t2lm_jax import T2LMError
 from t2lm_jax.decode import MotionDecoder
 from t2lm_jax.configs import vqvae as vqvae_configs
-from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.models import VQVAE, QuantizerConfig, VQVAEConfig
 from t2lm_jax.models.configs import fields_from_mapping
 from t2lm_jax.models.transition import (

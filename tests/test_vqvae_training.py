@@ -9,7 +9,7 @@ import pytest
 
 from t2lm_jax import cli
 from t2lm_jax.configs import vqvae as vqvae_configs
-from t2lm_jax.data.starter_corpus import build_starter_corpus
+from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.train.vqvae import build_vqvae, train_and_evaluate
 
 REPO = Path(__file__).resolve().parents[1]

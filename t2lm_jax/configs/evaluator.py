@@ -7,7 +7,7 @@ run) and `demo` (a small evaluator for the starter corpus that trains in minutes
 
 Phase 1 (`decomp`, in W/decomp) pretrains the movement encoder as an autoencoder; phase 2 (`train`, in W)
 trains the text and motion encoders with the contrastive loss, movement encoder frozen. The evaluator folder
-for the evaluation protocols is W/evaluator (`t2lm_jax.eval.pretrained.load_evaluator`).
+for the evaluation protocols is W/evaluator (`t2lm_jax.evaluator.pretrained.load_evaluator`).
 """
 
 import ml_collections

@@ -1,18 +1,31 @@
-"""Evaluation: the Guo et al. evaluator in Flax, import of its official PyTorch files, the metrics, and the
-text-following protocol by action family (`t2lm_jax.eval.families`)."""
+"""Evaluation: the metrics (`metrics`), the single-action and long-term protocols (`protocol`), the
+text-following protocol by action family (`families`) and the VQ-VAE reconstruction report
+(`reconstruction`). The evaluator they score with is `t2lm_jax.evaluator`; its names are exported here too."""
 
-from t2lm_jax.eval.convert import convert_state_dicts, load_flax_evaluator, load_official_evaluator, save_flax_evaluator
-from t2lm_jax.eval.evaluator import (
+from t2lm_jax.evaluator import (
     BidirectionalGRU,
+    Evaluator,
     EvaluatorConfig,
     MotionEncoderBiGRUCo,
     MovementConvEncoder,
+    POS_CATEGORIES,
+    POS_INDEX,
     TextEncoderBiGRUCo,
+    VIP_WORDS,
+    WordVectorizer,
     build_modules,
+    convert_state_dicts,
     embed_motions,
     embed_texts,
     init_evaluator,
+    load_evaluator,
+    load_flax_evaluator,
+    load_official_evaluator,
     parameter_shapes,
+    pos_category,
+    pos_onehot,
+    save_evaluator,
+    save_flax_evaluator,
 )
 from t2lm_jax.eval.metrics import (
     CONFIDENCE_Z,
@@ -63,8 +76,6 @@ from t2lm_jax.eval.families import (
     text_following,
     text_following_markdown,
 )
-from t2lm_jax.eval.pretrained import Evaluator, load_evaluator, save_evaluator
-from t2lm_jax.eval.word_vectors import POS_CATEGORIES, POS_INDEX, VIP_WORDS, WordVectorizer, pos_category, pos_onehot
 
 __all__ = [
     "Detection",

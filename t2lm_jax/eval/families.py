@@ -1,6 +1,6 @@
 """Text following by action family: does a motion do what its sentence says?
 
-Kinematic detectors, one per action family of the starter corpus (t2lm_jax/data/procedural/FAMILIES.md),
+Kinematic detectors, one per action family of the starter corpus (t2lm_jax/corpus/FAMILIES.md),
 read joints [T, 22, 3] (metres, Y up, 20 fps) and say whether the family is present, which attributes it
 shows (under the corpus params' names and values: `{"hand": "left", "count": 3}`) and the numbers behind
 them ("left wrist 0.31 m above the shoulder, 3 oscillations"). `judge(joints, family, expected)` checks one
@@ -52,7 +52,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from t2lm_jax.data.procedural.body import (
+from t2lm_jax.corpus.body import (
     HEAD,
     L_ANKLE,
     L_ELBOW,

@@ -19,7 +19,7 @@ from t2lm_jax.errors import T2LMError
 from t2lm_jax.train.loop import check_resumable
 
 STAGE_MODULES = {"vqvae": "t2lm_jax.train.vqvae", "t2m": "t2lm_jax.train.text2code",
-                 "evaluator": "t2lm_jax.train.evaluator"}
+                 "evaluator": "t2lm_jax.evaluator.training"}
 
 
 def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:

@@ -2,8 +2,9 @@
 
     t2lm train --config=t2m:tiny --workdir=W --config.vqvae_workdir=V
 
-1. Codes. Every entry of the train split is encoded once by the VQ-VAE of `config.vqvae_workdir` (its newest
-   checkpoint, normalised with the Mean/Std of the data it was trained on) in augmented variants: start
+1. Codes (`t2lm_jax.data.codes`). Every entry of the train split is encoded once by the VQ-VAE of
+   `config.vqvae_workdir` (its newest checkpoint, normalised with the Mean/Std of the data it was trained on)
+   in augmented variants: start
    offsets `config.codes.offsets` (frames; a shift by less than l = 4 frames gives a different code sequence)
    and, with `config.codes.mirror`, the left-right mirrored motion with its mirrored captions. Windows are
    the longest multiple of l frames that fits, at most `config.data.max_frames`. Each (variant, caption)
@@ -23,23 +24,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import hashlib
-import json
 import logging
 import os
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from tqdm.auto import tqdm
 
-from t2lm_jax.data.batching import mirror_permutation
+from t2lm_jax.data.codes import CodeSet, cached_code_set
 from t2lm_jax.data.humanml3d import HumanML3DDataset, read_mean_std
 from t2lm_jax.decode import MotionDecoder
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.files import atomic_write
 from t2lm_jax.models.text2code import (
     Text2Code,
     Text2CodeConfig,
@@ -59,9 +56,6 @@ from t2lm_jax.train.state import create_train_state, make_update_fn, optimizer_f
 from t2lm_jax.train.vqvae import build_vqvae, count_parameters
 
 logger = logging.getLogger("t2lm_jax.train")
-
-CODES_FORMAT = "t2lm_jax.codes/1"
-ENCODE_BATCH = 32  # windows per encoder call (padded by repetition: one compilation per window length)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -83,6 +77,19 @@ class VQVAERun:
     @property
     def frames_per_code(self) -> int:
         return self.vqvae.model.frames_per_code
+
+    @property
+    def num_books(self) -> int:
+        return self.vqvae.quantizer.num_books
+
+    @functools.cached_property
+    def _encode(self):
+        return jax.jit(self.vqvae.encode)
+
+    def encode(self, normalized) -> np.ndarray:
+        """Codes int32 [B, T / l, K] of normalised features [B, T, D] (T a multiple of l); the encoder of
+        `t2lm_jax.data.codes`."""
+        return np.asarray(self._encode(self.params, self.extra, jnp.asarray(normalized)))
 
     @property
     def decoder(self) -> MotionDecoder:
@@ -109,187 +116,20 @@ def load_vqvae_run(workdir: str | os.PathLike, step: int | None = None) -> VQVAE
 
 
 # ----------------------------------------------------------------------------------------------------------
-# precomputed codes
-
-
-@dataclasses.dataclass
-class CodeSet:
-    """Code sequences of motion windows and the captions that describe them.
-
-    codes int16 [V, S, K] (steps >= lengths[v] are 0), lengths int32 [V] (code steps), item_variant /
-    item_text int32 [N] (item n = window item_variant[n] described by texts[item_text[n]]), texts (unique
-    caption strings), text_emb float32 [len(texts), text_dim], meta (what the codes were made from); for a
-    model that attends to token states, token_states float16 [len(texts), L, token_dim] and token_mask bool
-    [len(texts), L] (None otherwise).
-    """
-
-    codes: np.ndarray
-    lengths: np.ndarray
-    item_variant: np.ndarray
-    item_text: np.ndarray
-    texts: list[str]
-    text_emb: np.ndarray
-    meta: dict
-    token_states: np.ndarray | None = None
-    token_mask: np.ndarray | None = None
-
-    @property
-    def text_tokens(self) -> int:
-        return 0 if self.token_states is None else int(self.token_states.shape[1])
-
-    def __len__(self) -> int:
-        return len(self.item_variant)
-
-    @property
-    def frames_range(self) -> tuple[int, int]:
-        """(shortest, longest) window in frames."""
-        frames = int(self.meta["frames_per_code"])
-        return int(self.lengths.min()) * frames, int(self.lengths.max()) * frames
-
-    def batch(self, items: np.ndarray) -> dict:
-        """{"codes" int32 [B, S, K], "lengths" int32 [B], "text": TextFeatures (embedding float32 [B, text_dim];
-        tokens float32 [B, L, token_dim] and token_mask [B, L] when the set has token states)} of item indices."""
-        variants = self.item_variant[items]
-        rows = self.item_text[items]
-        if self.token_states is None:
-            text = TextFeatures(self.text_emb[rows])
-        else:
-            text = TextFeatures(self.text_emb[rows], self.token_states[rows].astype(np.float32),
-                                self.token_mask[rows])
-        return {"codes": self.codes[variants].astype(np.int32), "lengths": self.lengths[variants], "text": text}
-
-    def save(self, path: Path) -> None:
-        tokens = {} if self.token_states is None else {"token_states": self.token_states,
-                                                         "token_mask": self.token_mask}
-        with atomic_write(path) as handle:
-            np.savez(handle, codes=self.codes, lengths=self.lengths, item_variant=self.item_variant,
-                     item_text=self.item_text, texts=np.array(self.texts, dtype=str), text_emb=self.text_emb,
-                     meta=np.array(json.dumps(self.meta, sort_keys=True)), **tokens)
-
-    @classmethod
-    def load(cls, path: Path) -> "CodeSet":
-        with np.load(path, allow_pickle=False) as data:
-            tokens = (data["token_states"], data["token_mask"]) if "token_states" in data.files else (None, None)
-            return cls(data["codes"], data["lengths"], data["item_variant"], data["item_text"],
-                       [str(text) for text in data["texts"]], data["text_emb"], json.loads(str(data["meta"])),
-                       *tokens)
-
-
-def _windows(length: int, offsets: Sequence[int], frames_per_code: int, max_frames: int):
-    """(offset, frames) windows of a motion of `length` frames: frames a positive multiple of
-    frames_per_code, at most max_frames."""
-    for offset in offsets:
-        frames = min((length - offset) // frames_per_code * frames_per_code, max_frames)
-        if frames >= frames_per_code:
-            yield offset, frames
-
-
-def encode_dataset(run: VQVAERun, dataset: HumanML3DDataset, offsets: Sequence[int] = (0,), mirror: bool = False,
-                   max_frames: int = 196, progress: bool = True) -> tuple[np.ndarray, np.ndarray, list]:
-    """Codes of every entry of `dataset` (raw features, normalised here with the run's Mean/Std) in each
-    (mirror, offset) variant. Returns (codes int16 [V, max_frames / l, K], lengths int32 [V], captions):
-    captions[v] are the caption strings of window v (mirrored for mirrored windows)."""
-    vqvae = run.vqvae
-    frames_per_code = vqvae.model.frames_per_code
-    if max_frames % frames_per_code:
-        raise T2LMError(f"--config.data.max_frames={max_frames} is not a multiple of {frames_per_code}")
-    windows, captions = [], []  # (entry index, mirrored, offset, frames)
-    for index, entry in enumerate(dataset.entries):
-        for mirrored in (False, True) if mirror else (False,):
-            texts = [(c.mirrored() if mirrored else c).caption for c in entry.captions]
-            for offset, frames in _windows(entry.length, offsets, frames_per_code, max_frames):
-                windows.append((index, mirrored, offset, frames))
-                captions.append(texts)
-    if not windows:
-        raise T2LMError(f"{dataset.root}: split {dataset.split!r} has no motion of at least {frames_per_code} frames")
-    num_steps = max_frames // frames_per_code
-    codes = np.zeros((len(windows), num_steps, vqvae.quantizer.num_books), np.int16)
-    lengths = np.array([frames // frames_per_code for *_, frames in windows], np.int32)
-    encode = jax.jit(vqvae.encode)
-    mirror_index, mirror_sign = mirror_permutation(dataset.feature_dim)  # mirror_features as a signed permutation
-    by_length: dict[int, list[int]] = {}
-    for row, (*_, frames) in enumerate(windows):
-        by_length.setdefault(frames, []).append(row)
-    bar = tqdm(total=len(windows), desc=f"encoding {dataset.split}", unit="window", disable=not progress)
-    for frames, rows in sorted(by_length.items()):
-        for start in range(0, len(rows), ENCODE_BATCH):
-            part = rows[start:start + ENCODE_BATCH]
-            motions = []
-            for row in part:
-                index, mirrored, offset, _ = windows[row]
-                raw = dataset.entry_motion(index)[offset:offset + frames]
-                if mirrored:
-                    raw = raw[:, mirror_index] * mirror_sign
-                motions.append((np.asarray(raw, np.float32) - run.mean) / run.std)
-            motions += [motions[-1]] * (ENCODE_BATCH - len(motions))  # fixed batch: one compile per length
-            batch_codes = np.asarray(encode(run.params, run.extra, jnp.asarray(np.stack(motions))))
-            codes[part, :frames // frames_per_code] = batch_codes[:len(part)]
-            bar.update(len(part))
-    bar.close()
-    return codes, lengths, captions
-
-
-def build_code_set(run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets: Sequence[int], mirror: bool,
-                   max_frames: int, progress: bool = True, text_tokens: int = 0) -> CodeSet:
-    """Encodes `dataset` (see `encode_dataset`) and embeds its captions with `backbone` (and keeps the first
-    `text_tokens` token states of each, float16, when text_tokens > 0)."""
-    codes, lengths, captions = encode_dataset(run, dataset, offsets, mirror, max_frames, progress)
-    texts = list(dict.fromkeys(text for texts in captions for text in texts))
-    position = {text: row for row, text in enumerate(texts)}
-    item_variant = np.array([v for v, texts_v in enumerate(captions) for _ in texts_v], np.int32)
-    item_text = np.array([position[text] for texts_v in captions for text in texts_v], np.int32)
-    logger.info("embedding %d captions with %s", len(texts), backbone.name)
-    features = text_features(backbone, texts, text_tokens)
-    meta = code_set_meta(run, dataset, backbone, offsets, mirror, max_frames, text_tokens)
-    tokens = (None, None) if features.tokens is None else (features.tokens.astype(np.float16), features.token_mask)
-    return CodeSet(codes, lengths, item_variant, item_text, texts, features.embedding, meta, *tokens)
-
-
-def code_set_meta(run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets, mirror, max_frames,
-                  text_tokens: int = 0) -> dict:
-    """What a code set depends on (the captions' text included); a stored set is reused only when this matches
-    exactly."""
-    split_file = Path(dataset.root) / f"{dataset.split}.txt"
-    captions = hashlib.sha256()
-    for entry in dataset.entries:
-        for caption in entry.captions:
-            captions.update(caption.caption.encode("utf-8") + b"\n")
-    return {
-        "format": CODES_FORMAT,
-        "vqvae_workdir": run.workdir,
-        "vqvae_step": run.step,
-        "data_root": str(Path(dataset.root).absolute()),
-        "split": dataset.split,
-        "split_sha256": hashlib.sha256(split_file.read_bytes()).hexdigest(),
-        "offsets": [int(o) for o in offsets],
-        "mirror": bool(mirror),
-        "max_frames": int(max_frames),
-        "frames_per_code": run.vqvae.model.frames_per_code,
-        "text_backbone": backbone.name,
-        "text_weights_sha256": backbone.weights_hash,
-        "captions_sha256": captions.hexdigest(),
-        "text_tokens": int(text_tokens),
-    }
-
-
-def cached_code_set(path: Path, run: VQVAERun, dataset: HumanML3DDataset, backbone, offsets, mirror,
-                    max_frames: int, progress: bool = True, text_tokens: int = 0) -> CodeSet:
-    """The code set stored at `path` when it was made from the same sources; otherwise builds and stores it."""
-    meta = code_set_meta(run, dataset, backbone, offsets, mirror, max_frames, text_tokens)
-    if path.is_file():
-        stored = CodeSet.load(path)
-        if stored.meta == meta:
-            logger.info("reusing %s (%d windows, %d items)", path, len(stored.lengths), len(stored))
-            return stored
-        logger.info("%s was made from other sources; recomputing it", path)
-    code_set = build_code_set(run, dataset, backbone, offsets, mirror, max_frames, progress, text_tokens)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    code_set.save(path)
-    return code_set
-
-
-# ----------------------------------------------------------------------------------------------------------
 # model, loss, validation
+
+
+def code_sources(run: VQVAERun, backbone, text_tokens: int) -> dict:
+    """What a code set of `run` and `backbone` is made from (`t2lm_jax.data.codes`: part of its meta)."""
+    return {"vqvae_workdir": run.workdir, "vqvae_step": run.step, "text_backbone": backbone.name,
+            "text_weights_sha256": backbone.weights_hash, "text_tokens": int(text_tokens)}
+
+
+def model_batch(code_set: CodeSet, items: np.ndarray) -> dict:
+    """`code_set.batch(items)` as the model takes it: {"codes", "lengths", "text": TextFeatures}."""
+    batch = code_set.batch(items)
+    text = TextFeatures(batch.pop("text_emb"), batch.pop("token_states", None), batch.pop("token_mask", None))
+    return dict(batch, text=text)
 
 
 def text_tokens_of(config) -> int:
@@ -348,7 +188,7 @@ def make_validation_fn(cfg: Text2CodeConfig, code_set: CodeSet, max_items: int, 
         for start in range(0, len(items), chunk):
             part = items[start:start + chunk]
             padded = np.concatenate([part, np.full(chunk - len(part), part[-1])])  # one compilation
-            batch = code_set.batch(padded)
+            batch = model_batch(code_set, padded)
             batch["lengths"] = np.where(np.arange(chunk) < len(part), batch["lengths"], 0).astype(np.int32)
             metrics = jax.device_get(forward(state.params, batch))
             weight = float(metrics.pop("num_steps"))
@@ -362,7 +202,7 @@ def make_validation_fn(cfg: Text2CodeConfig, code_set: CodeSet, max_items: int, 
 
 def _train_batch(code_set: CodeSet, seed: int, batch_size: int, step: int) -> dict:
     rng = np.random.default_rng([seed, step])
-    return code_set.batch(rng.integers(0, len(code_set), size=batch_size))
+    return model_batch(code_set, rng.integers(0, len(code_set), size=batch_size))
 
 
 def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
@@ -380,11 +220,12 @@ def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
                         f"{config.vqvae_workdir} {run.vqvae.model.input_dim}-d")
     max_frames = config.data.max_frames
     text_tokens = text_tokens_of(config)
-    train_codes = cached_code_set(workdir / "codes_train.npz", run, train_set, backbone,
-                                  tuple(config.codes.offsets), config.codes.mirror, max_frames, progress,
-                                  text_tokens)
-    val_codes = cached_code_set(workdir / "codes_val.npz", run, val_set, backbone, (0,), False, max_frames,
-                                progress, text_tokens)
+    embed = functools.partial(text_features, backbone, max_tokens=text_tokens)
+    sources = code_sources(run, backbone, text_tokens)
+    train_codes = cached_code_set(workdir / "codes_train.npz", train_set, run, embed, sources,
+                                  tuple(config.codes.offsets), config.codes.mirror, max_frames, progress)
+    val_codes = cached_code_set(workdir / "codes_val.npz", val_set, run, embed, sources, (0,), False, max_frames,
+                                progress)
     token_dim = train_codes.token_states.shape[2] if text_tokens else 0
     cfg = text2code_config_from(config, run.vqvae, backbone.dim, token_dim)
 

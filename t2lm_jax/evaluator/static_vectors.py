@@ -1,7 +1,7 @@
 """Offline word vectors for the evaluator's text encoder, and their on-disk form.
 
 The official evaluator reads 300-d GloVe vectors of the HumanML3D vocabulary (``our_vab_*`` files, see
-`t2lm_jax.eval.word_vectors`). Without those files, the default here is MiniLM's static token embeddings: the
+`t2lm_jax.evaluator.word_vectors`). Without those files, the default here is MiniLM's static token embeddings: the
 word vector of a word is the mean of the rows of all-MiniLM-L6-v2's word-piece embedding table
 (``params["embeddings"]["word_embeddings"]["embedding"]``, [30522, 384]) over the word's WordPiece
 tokenization, without special tokens and without context (no position or type embeddings, no LayerNorm,
@@ -27,7 +27,7 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import read_json, read_npy
-from t2lm_jax.eval.word_vectors import UNKNOWN_WORD, WordVectorizer, split_token
+from t2lm_jax.evaluator.word_vectors import UNKNOWN_WORD, WordVectorizer, split_token
 
 MINILM_SOURCE = "minilm"
 SPECIAL_WORDS = ("sos", "eos", UNKNOWN_WORD)

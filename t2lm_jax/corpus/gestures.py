@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from t2lm_jax.data.procedural.body import (
+from t2lm_jax.corpus.body import (
     FPS,
     HEAD,
     L_ANKLE,

@@ -3,10 +3,10 @@
 An evaluator folder (written by `save_evaluator`, e.g. WORKDIR/evaluator/ of a `t2lm train` run of the
 evaluator stage) holds:
 
-  evaluator.safetensors, evaluator_config.json   the three encoders (`t2lm_jax.eval.convert.save_flax_evaluator`)
+  evaluator.safetensors, evaluator_config.json   the three encoders (`t2lm_jax.evaluator.convert.save_flax_evaluator`)
   mean.npy, std.npy                              [dim_pose] float32: the evaluator normalisation
                                                  (the dataset's Mean and `evaluator_std(Std)`)
-  words.json, vectors.npy                        the word vectors (`t2lm_jax.eval.static_vectors`)
+  words.json, vectors.npy                        the word vectors (`t2lm_jax.evaluator.static_vectors`)
   info.json                                      what it was trained on (free-form JSON object)
 
 `load_evaluator(folder)` returns an `Evaluator`; `Evaluator.from_official(...)` builds one from the official
@@ -27,10 +27,10 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import read_json, read_npy
-from t2lm_jax.eval.convert import load_flax_evaluator, load_official_evaluator, save_flax_evaluator
-from t2lm_jax.eval.evaluator import EvaluatorConfig, embed_motions, embed_texts
-from t2lm_jax.eval.static_vectors import load_word_vectors, save_word_vectors
-from t2lm_jax.eval.word_vectors import WordVectorizer
+from t2lm_jax.evaluator.convert import load_flax_evaluator, load_official_evaluator, save_flax_evaluator
+from t2lm_jax.evaluator.model import EvaluatorConfig, embed_motions, embed_texts
+from t2lm_jax.evaluator.static_vectors import load_word_vectors, save_word_vectors
+from t2lm_jax.evaluator.word_vectors import WordVectorizer
 
 MEAN_FILE = "mean.npy"
 STD_FILE = "std.npy"

@@ -34,7 +34,7 @@ import numpy as np
 from tqdm import tqdm
 
 from t2lm_jax.data import humanml3d as hml
-from t2lm_jax.data.procedural import captions as caps
+from t2lm_jax.corpus import captions as caps
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import check_output_folder
 
@@ -81,7 +81,7 @@ def split_of(index: int, cycle_length: int) -> str:
 
 def _registry(registry: Optional[Registry]) -> dict:
     if registry is None:
-        from t2lm_jax.data.procedural import families
+        from t2lm_jax.corpus import families
 
         registry = families()
     registry = dict(registry)
@@ -108,7 +108,7 @@ def _public(params: dict) -> dict:
 
 def generate_procedural(seed: int, index: int, registry: Optional[Registry] = None) -> GeneratedMotion:
     """Procedural motion `index` of the corpus with this seed (independent of every other index)."""
-    from t2lm_jax.data.procedural.body import Body, realize
+    from t2lm_jax.corpus.body import Body, realize
 
     registry = _registry(registry)
     cycle = family_cycle(list(registry))
@@ -137,7 +137,7 @@ class GeneratedSequence:
 
 def generate_transition(seed: int, index: int, registry: Optional[Registry] = None) -> GeneratedSequence:
     """Sequence `index`: 2 or 3 different families, one body, chained with `BLEND_FRAMES` blends."""
-    from t2lm_jax.data.procedural.body import Body, chain, realize
+    from t2lm_jax.corpus.body import Body, chain, realize
 
     registry = _registry(registry)
     names = list(registry)

@@ -32,11 +32,11 @@ Motions are zero-padded to 196 frames; captions are encoded by the word vectors 
 Validation: R-precision top-1/2/3 and the matching score (`eval.metrics.r_precision`, pools of
 `config.eval.pool_size` = 32) on fixed items of the validation split (one random caption and window per
 entry, drawn once), plus the contrastive loss on them. After each validation and at the end, the evaluator
-folder WORKDIR/evaluator/ is (re)written (`t2lm_jax.eval.pretrained`): weights, normalisation, word vectors
-and info.json; `t2lm_jax.eval.pretrained.load_evaluator` reads it.
+folder WORKDIR/evaluator/ is (re)written (`t2lm_jax.evaluator.pretrained`): weights, normalisation, word vectors
+and info.json; `t2lm_jax.evaluator.pretrained.load_evaluator` reads it.
 
 Word vectors: `config.words.source` = "minilm" (static MiniLM vectors of the train split's caption words,
-384-d, `t2lm_jax.eval.static_vectors`) or a folder with the official our_vab_* GloVe files (300-d). They are
+384-d, `t2lm_jax.evaluator.static_vectors`) or a folder with the official our_vab_* GloVe files (300-d). They are
 stored once in WORKDIR/word_vectors/ and reused when the run resumes.
 """
 
@@ -60,7 +60,7 @@ import optax
 from t2lm_jax.data.batching import MotionWindows, eval_windows, vqvae_batch
 from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.eval.evaluator import (
+from t2lm_jax.evaluator.model import (
     DOWNSAMPLING,
     LEAKY_SLOPE,
     EvaluatorConfig,
@@ -70,15 +70,15 @@ from t2lm_jax.eval.evaluator import (
     init_evaluator,
 )
 from t2lm_jax.eval.metrics import r_precision
-from t2lm_jax.eval.pretrained import save_evaluator
-from t2lm_jax.eval.static_vectors import (
+from t2lm_jax.evaluator.pretrained import save_evaluator
+from t2lm_jax.evaluator.static_vectors import (
     MINILM_SOURCE,
     default_minilm_encoder,
     load_word_vectors,
     save_word_vectors,
     word_vectorizer_for,
 )
-from t2lm_jax.eval.word_vectors import WordVectorizer
+from t2lm_jax.evaluator.word_vectors import WordVectorizer
 from t2lm_jax.files import staged_folder
 from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.train.loop import LoopConfig, run_training

@@ -21,7 +21,7 @@ from flax import traverse_util
 
 from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json
-from t2lm_jax.eval.evaluator import NUM_GATES, EvaluatorConfig, parameter_shapes
+from t2lm_jax.evaluator.model import NUM_GATES, EvaluatorConfig, parameter_shapes
 
 ENCODER_NAMES = ("text_encoder", "motion_encoder", "movement_encoder")
 WEIGHTS_FILE = "evaluator.safetensors"

@@ -31,7 +31,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from t2lm_jax.data.procedural.body import (
+from t2lm_jax.corpus.body import (
     FOOT_POINTS,
     FPS,
     L_ANKLE,

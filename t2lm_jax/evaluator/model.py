@@ -24,7 +24,7 @@ LayerNorm uses PyTorch's epsilon 1e-5 (Flax's default is 1e-6).
 
 Parameters are created with the reference initialisation (Xavier-normal weights and zero biases for linear and
 conv layers, PyTorch's uniform ±1/sqrt(H) for the GRU, a standard normal initial state); the official weights
-come from `t2lm_jax.eval.convert.load_official_evaluator`.
+come from `t2lm_jax.evaluator.convert.load_official_evaluator`.
 """
 
 from __future__ import annotations
@@ -387,7 +387,7 @@ def embed_texts(config: EvaluatorConfig, params: Mapping[str, Any], word_embs: j
     """Text embeddings [B, dim_coemb_hidden].
 
     word_embs [B, L, dim_word], pos_onehot [B, L, dim_pos_ohot] (as built by
-    `t2lm_jax.eval.word_vectors.WordVectorizer.encode_captions`, L = max_text_len + 2 officially), sent_lens [B]:
+    `t2lm_jax.evaluator.word_vectors.WordVectorizer.encode_captions`, L = max_text_len + 2 officially), sent_lens [B]:
     valid steps including sos/eos (1..L). Jit-compiled; can be called inside other jitted functions.
     """
     word_embs, pos_onehot, sent_lens = jnp.asarray(word_embs), jnp.asarray(pos_onehot), jnp.asarray(sent_lens)
