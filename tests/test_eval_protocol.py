@@ -14,8 +14,8 @@ from t2lm_jax.data.humanml3d import HumanML3DDataset
 from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval import metrics as m
-from t2lm_jax.eval.protocol import long_term_protocol, markdown_report, protocol_key, protocol_prompts, \
-    single_action_protocol, write_report
+from t2lm_jax.eval.protocol import GroundTruthWindows, long_term_protocol, long_term_scores, markdown_report, \
+    protocol_key, protocol_prompts, single_action_protocol, write_report
 from t2lm_jax.generate import Generator, Prompt
 from t2lm_jax.models.bundle import T2LMModel
 from t2lm_jax.models.quantizer import QuantizerConfig
@@ -149,6 +149,18 @@ def test_long_term_protocol_and_report(setup, tmp_path):
     assert "| concat |" in (out / "results.md").read_text()
     with pytest.raises(T2LMError, match="not empty"):
         write_report({"long": results}, out)
+
+
+def test_long_term_scores_need_two_windows_of_each_kind(setup):
+    """Too few streams for a Frechet distance: one line naming the count and the flag, not a metric's error."""
+    ground_truth = GroundTruthWindows.of(setup["evaluator"], setup["dataset"])
+    motion = setup["dataset"].entry_motion(0)
+    one_stream = [(np.concatenate([motion] * 5)[:200], [100])]  # 4 sliding windows, 1 transition window
+    with pytest.raises(T2LMError, match=r"at least 2 transition windows of 80 frames; 1 streams gave 1 .*--streams"):
+        long_term_scores(setup["evaluator"], one_stream, ground_truth, np.random.default_rng(0))
+    two_streams = one_stream + [(one_stream[0][0][:150], [75])]
+    scores = long_term_scores(setup["evaluator"], two_streams, ground_truth, np.random.default_rng(0))
+    assert scores["ts_windows"] == 2 and scores["ss_windows"] == 4 + 2 and np.isfinite(scores["TS-FID"])
 
 
 def test_protocols_need_raw_features(setup, tmp_path):

@@ -176,6 +176,10 @@ def long_term_scores(evaluator: MotionEvaluator, decoded: Sequence[tuple[np.ndar
     window, stride = m.LONG_TERM_WINDOW, m.LONG_TERM_STRIDE
     ss = [f[s:s + window] for f, _ in decoded for s in m.sliding_window_starts(len(f), window, stride)]
     ts = [f[s:s + window] for f, t in decoded for s in m.transition_window_starts(len(f), t, window)]
+    for kind, windows in (("sliding", ss), ("transition", ts)):
+        if len(windows) < 2:  # a Frechet distance needs two
+            raise T2LMError(f"long-term scores need at least 2 {kind} windows of {window} frames; {len(decoded)} "
+                            f"streams gave {len(windows)} (more streams: --streams, num_streams)")
     ss_metrics = m.window_embeddings_metrics(_embed_records(evaluator, ss), ground_truth.embeddings, rng=rng)
     ts_metrics = m.window_embeddings_metrics(_embed_records(evaluator, ts), ground_truth.embeddings, rng=rng)
     joints = [np.asarray(features_to_joints(f)) for f, _ in decoded]
