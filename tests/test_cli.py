@@ -94,7 +94,7 @@ def test_train_finds_the_packaged_configs_from_any_folder_and_reads_paths(tmp_pa
     """--config=NAME:ARG finds a config file of t2lm_jax/configs from any working directory (with or without
     .py); FILE:ARG with a path reads that file (an existing path wins over a packaged name); a FILE that is
     neither is one line naming it, exit 2."""
-    from t2lm_jax.configs import t2m, vqvae
+    from t2lm_jax.configs import evaluator, t2m, vqvae
     from t2lm_jax.train.config_files import CONFIG_DIR, load_config
 
     monkeypatch.chdir(tmp_path)
@@ -121,6 +121,11 @@ def test_train_finds_the_packaged_configs_from_any_folder_and_reads_paths(tmp_pa
     assert not (tmp_path / "run4").exists()
     assert load_config("t2m", "tiny") == t2m.get_config("tiny")
     assert load_config(CONFIG_DIR / "vqvae.py", "paper") == vqvae.get_config("paper") == vqvae.get_config()
+    # The repository's experiments/configs/NAME.py are the packaged configs by path.
+    repo = Path(__file__).resolve().parents[1]
+    for name, module in (("vqvae", vqvae), ("t2m", t2m), ("evaluator", evaluator)):
+        for arg in ("paper", "tiny", "demo"):
+            assert load_config(repo / "experiments" / "configs" / f"{name}.py", arg) == module.get_config(arg)
 
 
 def test_help_lists_the_commands_and_no_command_prints_it_on_stderr(capsys):
