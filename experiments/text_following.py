@@ -3,8 +3,8 @@
     python3 experiments/text_following.py [--model=DIR] [--prompts=experiments/text_following/heldout.json]
         [--seeds=0,1] [--out=experiments/results/text_following.md] [--corpus=data/starter] [--method=concat]
 
-Every stream of the prompt file is generated once per seed as one continuous motion (`t2lm_jax.generate.generate`,
-default model: the bundled demo model) and each sentence's segment is judged by the family detectors of
+Every stream of the prompt file is generated once per seed as one continuous motion
+(`t2lm_jax.generate.Generator.generate`, default model: the bundled demo model) and each sentence's segment is judged by the family detectors of
 `t2lm_jax.eval.families` (tolerances in its docstring). Before anything is generated the prompts are checked
 against the captions of `--corpus`/texts/: a prompt identical to a corpus caption (case and punctuation ignored)
 is an error, since the set is meant to be held out. Writes the markdown report to --out and the full per-sentence

@@ -1,5 +1,6 @@
 """Transition latents (T2LM ablation): span substitution vs numpy, the n = 0 loss unchanged, a checkpointed
-training run keeps the transition vectors, and `transition_decode` = one decode of the hand-built sequence."""
+training run keeps the transition vectors, and the transition decode (`MotionDecoder.decode(codes,
+"transition")`) = one decode of the hand-built sequence."""
 
 import dataclasses
 

@@ -27,7 +27,7 @@ from safetensors.numpy import load_file, save_file
 
 from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json, staged_folder
-from t2lm_jax.models.configs import fields_from_mapping
+from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.decode import MotionDecoder
 from t2lm_jax.models.quantizer import QuantizerConfig, codes_to_latents, latents_to_codes
 from t2lm_jax.models.text2code import Text2CodeConfig, init_text2code
@@ -142,10 +142,9 @@ def _vqvae_to_json(vqvae: VQVAE) -> dict:
 def _vqvae_from_json(values: Mapping, where: str) -> VQVAE:
     values = dict(values)
     try:
-        values["model"] = VQVAEConfig(**fields_from_mapping(VQVAEConfig, values["model"], "VQ-VAE"))
-        values["quantizer"] = QuantizerConfig(**fields_from_mapping(QuantizerConfig, values["quantizer"],
-                                                                    "quantizer"))
-        return VQVAE(**fields_from_mapping(VQVAE, values, "VQ-VAE bundle"))
+        values["model"] = VQVAEConfig.from_mapping(values["model"])
+        values["quantizer"] = config_from_mapping(QuantizerConfig, values["quantizer"], "quantizer")
+        return config_from_mapping(VQVAE, values, "VQ-VAE bundle")
     except (KeyError, TypeError, T2LMError) as error:
         raise T2LMError(f"{where}: bad VQ-VAE config ({error})") from None
 

@@ -113,11 +113,7 @@ class Text2CodeConfig:
     def from_mapping(cls, mapping: Mapping[str, Any]) -> "Text2CodeConfig":
         """Builds a config from a dict / ml_collections ConfigDict (h1, h2 as nested mappings); unknown keys are
         an error."""
-        mapping = fields_from_mapping(cls, mapping, "text2code")
-        for name in ("h1", "h2"):
-            if name in mapping and not isinstance(mapping[name], TransformerConfig):
-                mapping[name] = TransformerConfig.from_mapping(mapping[name])
-        return cls(**mapping)
+        return cls(**fields_from_mapping(cls, mapping, "text2code"))  # builds the nested h1, h2 too
 
 
 # Keys of a text-to-code config's `model` section (t2lm_jax/configs/t2m.py) that are no TransformerConfig

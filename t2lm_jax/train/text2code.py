@@ -91,7 +91,7 @@ class VQVAERun:
         `t2lm_jax.data.codes`."""
         return np.asarray(self._encode(self.params, self.extra, jnp.asarray(normalized)))
 
-    @property
+    @functools.cached_property
     def decoder(self) -> MotionDecoder:
         """The run's decoder bound to its arrays (`t2lm_jax.decode.MotionDecoder`)."""
         return MotionDecoder.of(self.vqvae, self.params, self.extra, self.mean, self.std)
