@@ -55,10 +55,10 @@ def test_static_vectors_are_the_mean_of_the_word_piece_rows(tmp_path):
     vectors = minilm_static_vectors(words, encoder)
     assert vectors.shape == (4, 384) and vectors.dtype == np.float32
     for word, vector in zip(words, vectors):
-        ids = encoder.tokenizer.encode(word, add_special_tokens=False)
+        ids = encoder.tokenizer.encode(word, add_special_tokens=False).ids
         assert ids, word
         np.testing.assert_allclose(vector, table[ids].mean(axis=0), rtol=1e-6, atol=1e-7)
-    multi_piece = [w for w in words if len(encoder.tokenizer.encode(w, add_special_tokens=False)) > 1]
+    multi_piece = [w for w in words if len(encoder.tokenizer.encode(w, add_special_tokens=False).ids) > 1]
     assert multi_piece  # the mean really averages several rows for some word
 
     vocabulary = caption_vocabulary([("a/DET", "man/NOUN", "walk/VERB"), ("walk/VERB", "left/ADV")])

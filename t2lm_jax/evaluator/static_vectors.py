@@ -28,6 +28,7 @@ import numpy as np
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import read_json, read_npy
 from t2lm_jax.evaluator.word_vectors import UNKNOWN_WORD, WordVectorizer, split_token
+from t2lm_jax.text.encoding import token_ids
 
 MINILM_SOURCE = "minilm"
 SPECIAL_WORDS = ("sos", "eos", UNKNOWN_WORD)
@@ -101,9 +102,8 @@ def minilm_static_vectors(words: Sequence[str], encoder=None) -> np.ndarray:
     vectors = np.zeros((len(words), table.shape[1]), np.float32)
     if not words:
         return vectors
-    pieces = tokenizer(words, add_special_tokens=False, padding=False, truncation=False,
-                       return_attention_mask=False)["input_ids"]
-    unknown_id = tokenizer.unk_token_id
+    pieces = token_ids(tokenizer, words, add_special_tokens=False)
+    unknown_id = tokenizer.token_to_id(tokenizer.model.unk_token)
     for row, ids in enumerate(pieces):
         ids = list(ids) or [unknown_id]
         vectors[row] = table[np.asarray(ids, np.int64)].mean(axis=0, dtype=np.float64)

@@ -12,7 +12,7 @@ maps it to the joint embedding space when the checkpoint has it (``CLIPModel``,
 ``CLIPTextModelWithProjection``). Dropout is left out (inference only).
 
 The folder holds ``config.json`` (a full ``CLIPModel`` config with ``text_config`` or a flat text config),
-``model.safetensors`` and tokenizer files (``tokenizer.json`` or ``vocab.json`` + ``merges.txt``). Checkpoint
+``model.safetensors`` and ``tokenizer.json`` (read by `tokenizers`; Hugging Face's CLIP folders have it). Checkpoint
 names: ``text_model.`` prefix (``CLIPModel``, ``CLIPTextModelWithProjection``) or none (``CLIPTextModel`` as
 transformers 5 saves it); vision tower, ``visual_projection``, ``logit_scale`` and ``position_ids`` are skipped.
 Flax parameter names mirror the checkpoint's: ``text_model.encoder.layers.3.self_attn.q_proj.weight`` →
@@ -35,10 +35,15 @@ import chex
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.text.encoding import WEIGHTS_FILE, BucketedTextEncoder, TokenBatch, TokenOutputs
+from t2lm_jax.text.encoding import (
+    WEIGHTS_FILE,
+    BucketedTextEncoder,
+    load_tokenizer,
+    special_token_id,
+    token_ids,
+)
 from t2lm_jax.text.weights import load_safetensors_tree, merged_name_parts
 from t2lm_jax.text.bert import l2_normalize
 
@@ -411,13 +416,6 @@ class CLIPTextEncoder(BucketedTextEncoder):
         for required in (CONFIG_FILE, WEIGHTS_FILE):
             if not (folder / required).is_file():
                 raise T2LMError(f"CLIP folder {folder} lacks {required} ({folder / required} does not exist)")
-        if not (folder / "tokenizer.json").is_file() and not (
-            (folder / "vocab.json").is_file() and (folder / "merges.txt").is_file()
-        ):
-            raise T2LMError(
-                f"CLIP folder {folder} lacks tokenizer files: needs {folder / 'tokenizer.json'} or "
-                f"{folder / 'vocab.json'} + {folder / 'merges.txt'}"
-            )
         if length_bucket < 1:
             raise T2LMError(f"length_bucket={length_bucket} must be ≥ 1")
         self.model_dir = folder
@@ -433,8 +431,8 @@ class CLIPTextEncoder(BucketedTextEncoder):
         self.length_bucket = int(length_bucket)
         self.normalize = bool(normalize)
         self.params = jax.device_put(load_clip_text_params(folder, self.config))
-        self.tokenizer = self._load_tokenizer(folder)
-        pad = self.tokenizer.pad_token_id
+        self.tokenizer = load_tokenizer(folder, self.max_length, "CLIP")
+        pad = special_token_id(folder, self.tokenizer, "pad_token")
         self.pad_token_id = int(pad if pad is not None else self.config.pad_token_id)
         self.model_calls = 0
         self._weights_hash: str | None = None
@@ -453,15 +451,6 @@ class CLIPTextEncoder(BucketedTextEncoder):
         self._hidden_fn = jax.jit(hidden_fn)
         self._sentence_fn = jax.jit(sentence_fn)
 
-    @staticmethod
-    def _load_tokenizer(folder: Path):
-        from transformers import AutoTokenizer
-
-        try:
-            return AutoTokenizer.from_pretrained(str(folder), local_files_only=True)
-        except (OSError, ValueError, TypeError) as error:
-            raise T2LMError(f"cannot load the CLIP tokenizer from {folder}: {error}") from None
-
     # --- tokenization -----------------------------------------------------------------------------------
 
     def _token_lists(self, texts: Sequence[str]) -> list[list[int]]:
@@ -469,10 +458,7 @@ class CLIPTextEncoder(BucketedTextEncoder):
             raise T2LMError("texts must be a list of strings")
         if not texts:
             return []
-        encoded = self.tokenizer(
-            list(texts), truncation=True, max_length=self.max_length, padding=False, return_attention_mask=False
-        )
-        return [list(ids) for ids in encoded["input_ids"]]
+        return token_ids(self.tokenizer, texts)
 
     def __repr__(self) -> str:
         return (

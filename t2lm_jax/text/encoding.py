@@ -4,6 +4,9 @@ A subclass sets `params`, `dim`, `hidden_size`, `max_length`, `length_bucket`, `
 `model_calls`, the jitted `_sentence_fn(params, ids, mask) -> [B, dim]` and `_hidden_fn(params, ids, mask)
 -> [B, L, hidden_size]`, and implements `_token_lists(texts) -> list[list[int]]` (unpadded token ids).
 Padding lengths to multiples of `length_bucket` and rows to powers of two keeps compilations few.
+
+Tokenizers are read from a Hugging Face folder's ``tokenizer.json`` by the `tokenizers` library
+(`load_tokenizer`): the same ids as transformers' fast tokenizers, without importing transformers.
 """
 
 from __future__ import annotations
@@ -32,6 +35,47 @@ class TokenOutputs(NamedTuple):
 
     hidden_states: np.ndarray
     attention_mask: np.ndarray
+
+
+def load_tokenizer(folder: str | os.PathLike, max_length: int, what: str):
+    """The `tokenizers.Tokenizer` of `folder`/tokenizer.json: no padding, truncated to `max_length` tokens
+    (special tokens included), as transformers' fast tokenizer with ``truncation=True, padding=False``.
+    T2LMError naming the file when it is missing or unreadable."""
+    from tokenizers import Tokenizer
+
+    path = Path(folder) / "tokenizer.json"
+    if not path.is_file():
+        raise T2LMError(f"{path}: missing; the {what} tokenizer is read from tokenizer.json (transformers' fast "
+                        "tokenizer writes it: AutoTokenizer.from_pretrained(folder).save_pretrained(folder))")
+    try:
+        tokenizer = Tokenizer.from_file(str(path))
+    except Exception as error:  # the Rust library raises its own exception type
+        raise T2LMError(f"{path}: cannot read the {what} tokenizer ({error})") from None
+    tokenizer.no_padding()
+    tokenizer.enable_truncation(int(max_length))
+    return tokenizer
+
+
+def special_token_id(folder: str | os.PathLike, tokenizer, name: str) -> int | None:
+    """The id of the special token `name` ("pad_token", "unk_token", ...) as `folder`'s tokenizer_config.json or
+    special_tokens_map.json names it; None when neither names it."""
+    import json
+
+    for file in ("tokenizer_config.json", "special_tokens_map.json"):
+        path = Path(folder) / file
+        if not path.is_file():
+            continue
+        token = json.loads(path.read_text(encoding="utf-8")).get(name)
+        if isinstance(token, dict):
+            token = token.get("content")
+        if isinstance(token, str):
+            return tokenizer.token_to_id(token)
+    return None
+
+
+def token_ids(tokenizer, texts: Sequence[str], add_special_tokens: bool = True) -> list[list[int]]:
+    """Token ids of each text (`load_tokenizer`'s truncation applies)."""
+    return [list(encoding.ids) for encoding in tokenizer.encode_batch(list(texts), add_special_tokens=add_special_tokens)]
 
 
 @functools.lru_cache(maxsize=16)

@@ -21,10 +21,9 @@ from pathlib import Path
 from typing import Sequence
 
 import jax
-import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.text.encoding import BucketedTextEncoder, TokenBatch, TokenOutputs, file_sha256
+from t2lm_jax.text.encoding import BucketedTextEncoder, TokenBatch, TokenOutputs, file_sha256, load_tokenizer, token_ids
 from t2lm_jax.text.bert import (
     WEIGHTS_FILE,
     BertConfig,
@@ -105,7 +104,7 @@ class MiniLMEncoder(BucketedTextEncoder):
         self.length_bucket = int(length_bucket)
         self._read_sentence_transformers_config(folder, max_length)
         self.params = jax.device_put(load_bert_params(folder, self.config))
-        self.tokenizer = self._load_tokenizer(folder)
+        self.tokenizer = load_tokenizer(folder, self.max_length, "MiniLM")
         self.model_calls = 0
         self._weights_hash: str | None = None
 
@@ -146,15 +145,6 @@ class MiniLMEncoder(BucketedTextEncoder):
         else:
             self.normalize = True
 
-    @staticmethod
-    def _load_tokenizer(folder: Path):
-        from transformers import AutoTokenizer
-
-        try:
-            return AutoTokenizer.from_pretrained(str(folder), local_files_only=True)
-        except (OSError, ValueError) as error:
-            raise T2LMError(f"cannot load the tokenizer from {folder}: {error}") from None
-
     # --- tokenization -----------------------------------------------------------------------------------
 
     def _token_lists(self, texts: Sequence[str]) -> list[list[int]]:
@@ -165,10 +155,7 @@ class MiniLMEncoder(BucketedTextEncoder):
             prepared = [text.lower() for text in prepared]
         if not prepared:
             return []
-        encoded = self.tokenizer(
-            prepared, truncation=True, max_length=self.max_length, padding=False, return_attention_mask=False
-        )
-        return encoded["input_ids"]
+        return token_ids(self.tokenizer, prepared)
 
     def __repr__(self) -> str:
         return f"MiniLMEncoder(name={self.name!r}, dim={self.dim}, max_length={self.max_length}, dir={self.model_dir})"
