@@ -14,6 +14,7 @@ Errors the user can cause (bad flags, files or values) print one line on stderr 
 from __future__ import annotations
 
 import inspect
+import math
 import sys
 from functools import partial
 from pathlib import Path
@@ -23,7 +24,7 @@ from absl import flags
 from ml_collections import config_flags
 
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
-from t2lm_jax.files import check_output_folder
+from t2lm_jax.files import check_output_folder, staged_folder
 
 
 class ConfigFileParser(flags.ArgumentParser):
@@ -88,7 +89,14 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "top_k": partial(flags.DEFINE_integer, "top_k", 0, "Keep the k most likely codes per step (0: all)."),
     "top_p": partial(flags.DEFINE_float, "top_p", 1.0, "Nucleus sampling mass (1: off)."),
     "greedy": partial(flags.DEFINE_bool, "greedy", False, "Take the most likely code at every step."),
-    "gif": partial(flags.DEFINE_bool, "gif", True, "Also write motion.gif."),
+    "formats": partial(flags.DEFINE_list, "formats", "npy,gif,bvh,html", "Files to write: npy (joints.npy, "
+                       "features.npy), gif, mp4, bvh (T2M skeleton, metres), html (self-contained viewer)."),
+    "input": partial(flags.DEFINE_string, "input", None, "The motion to render: joints.npy [T, 22|21, 3], "
+                     "features.npy [T, 263|251], DATA/new_joints/ID.npy or DATA/new_joint_vecs/ID.npy (captioned "
+                     "by DATA/texts/ID.txt), a `t2lm generate` output folder, or a .bvh file."),
+    "fps": partial(flags.DEFINE_float, "fps", 20.0, "Frame rate of an .npy --input."),
+    "t2mgpt_vq": partial(flags.DEFINE_string, "t2mgpt_vq", None, "A T2M-GPT VQ-VAE checkpoint (net_last.pth: "
+                         "{'net': state_dict}) to import as a VQ-VAE run (needs torch)."),
     "evaluator": partial(flags.DEFINE_string, "evaluator", None, "Evaluator folder (from `t2lm train "
                          "--config=evaluator`); 'starter': the bundled evaluator trained on the starter corpus."),
     "evaluator_checkpoint": partial(flags.DEFINE_string, "evaluator_checkpoint", None, "The official evaluator "
@@ -200,6 +208,21 @@ def cmd_export(flag_values: flags.FlagValues) -> None:
     print(f"wrote model folder {folder}")
 
 
+def cmd_import(flag_values: flags.FlagValues) -> None:
+    """A VQ-VAE trained elsewhere as a project VQ-VAE run.
+
+    --t2mgpt_vq=net_last.pth (T2M-GPT's checkpoint) --data=DIR (the HumanML3D folder whose Mean/Std it was
+    trained with) --out=WORKDIR: a run that `t2lm train --config=t2m:ARG --config.vqvae_workdir=WORKDIR` trains a
+    text-to-code model on (one book of its codebook size). Needs torch for reading the checkpoint.
+    """
+    from t2lm_jax.train.t2mgpt import import_t2mgpt_vqvae
+
+    checkpoint = _require(flag_values, "t2mgpt_vq")
+    out = import_t2mgpt_vqvae(checkpoint, _require(flag_values, "data"), _require(flag_values, "out"),
+                              overwrite=flag_values.overwrite)
+    print(f"wrote the VQ-VAE run {out} from {checkpoint}")
+
+
 def _prompts(flag_values: flags.FlagValues):
     from t2lm_jax.generate import Prompt, parse_prompts_file
 
@@ -219,15 +242,18 @@ def _prompts(flag_values: flags.FlagValues):
 def cmd_generate(flag_values: flags.FlagValues) -> None:
     """One continuous motion from sentences and lengths.
 
-    --text=... --length=FRAMES, repeated, or --prompts=FILE; writes joints.npy, features.npy, segments.json
-    and motion.gif to --out. --model=DIR: a model folder, default the bundled demo model.
+    --text=... --length=FRAMES, repeated, or --prompts=FILE; writes segments.json and --formats (default
+    npy,gif,bvh,html: joints.npy, features.npy, motion.gif, motion.bvh, motion.html; also mp4) to --out.
+    --model=DIR: a model folder, default the bundled demo model.
     """
     import time
 
     from t2lm_jax.generate import Generator, check_seed, write_outputs
+    from t2lm_jax.render.formats import FORMAT_FILES, check_formats
 
     out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")  # before any work
     check_seed(flag_values.seed)
+    formats = check_formats(flag_values.formats)
     prompts = _prompts(flag_values)
     sampling = _sampling(flag_values)
     started = time.perf_counter()
@@ -235,16 +261,41 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
                                blend_frames=flag_values.blend_frames)
     motion = generator.generate(prompts, seed=flag_values.seed)
     generated = time.perf_counter()
-    folder = write_outputs(motion, out, overwrite=flag_values.overwrite, gif=flag_values.gif)
+    folder = write_outputs(motion, out, overwrite=flag_values.overwrite, formats=formats)
     for index, segment in enumerate(motion.segments, start=1):
         rounding = "" if segment.frames == segment.requested_frames else (
             f" (asked {segment.requested_frames}, rounded to a multiple of {generator.model.frames_per_code})")
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames{rounding}  "
               f"{segment.text}")
-    files = "joints.npy, features.npy, segments.json" + (", motion.gif" if flag_values.gif else "")
+    files = ", ".join(["segments.json"] + [name for f in formats for name in FORMAT_FILES[f]])
     print(f"{motion.num_frames} frames ({motion.num_frames / 20:.1f} s at 20 fps), method {motion.method}, "
           f"seed {motion.seed}: {files} in {folder} (model + sampling + decoding {generated - started:.1f} s, "
           f"writing {time.perf_counter() - generated:.1f} s)")
+
+
+def cmd_render(flag_values: flags.FlagValues) -> None:
+    """Pictures and files of an existing motion.
+
+    --input=PATH: joints.npy, features.npy, a HumanML3D item (DATA/new_joints/ID.npy, DATA/new_joint_vecs/ID.npy),
+    a `t2lm generate` output folder or a .bvh file; writes --formats (default npy,gif,bvh,html; also mp4; bvh
+    needs the 22 T2M joints) to --out. --fps: the frame rate of an .npy input (default 20).
+    """
+    from t2lm_jax.render.formats import DEFAULT_FORMATS, FORMAT_FILES, check_formats, read_motion_input, \
+        write_motion_files
+
+    out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")  # before any work
+    formats = check_formats(flag_values.formats)
+    if not (flag_values.fps > 0 and math.isfinite(flag_values.fps)):
+        raise T2LMError(f"--fps must be a positive number, got {flag_values.fps}")
+    motion = read_motion_input(_require(flag_values, "input"), fps=flag_values.fps)
+    if not flag_values["formats"].present and motion.joints.shape[1] != 22:
+        formats = tuple(f for f in DEFAULT_FORMATS if f != "bvh")  # BVH is written for the T2M skeleton only
+    with staged_folder(out, flag_values.overwrite, what="--out") as staging:
+        written = write_motion_files(staging, motion.joints, motion.fps, motion.segments, formats,
+                                     features=motion.features, title=None)
+    names = [name for f in formats for name in FORMAT_FILES[f] if name in written]
+    print(f"{len(motion.joints)} frames ({len(motion.joints) / motion.fps:.1f} s at {motion.fps:g} fps), "
+          f"{motion.joints.shape[1]} joints: {', '.join(names)} in {out}")
 
 
 def _evaluator(flag_values: flags.FlagValues):
@@ -286,7 +337,6 @@ def _sampling(flag_values: flags.FlagValues):
 def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
     """--protocol=families: text following of --prompts and/or, with --data, the detectors' calibration."""
     from t2lm_jax.eval import families
-    from t2lm_jax.files import staged_folder
 
     out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")
     for name in ("evaluator", "evaluator_checkpoint", "glove", "evaluator_meta"):
@@ -308,7 +358,8 @@ def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
     if streams is not None:
         from t2lm_jax.generate import Generator
 
-        generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method)
+        generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method,
+                                   blend_frames=flag_values.blend_frames)
         families.check_stream_lengths(generator, streams)
     split = flag_values.split if flag_values["split"].present else "test"
     calibration = families.calibrate(data, split) if data else None
@@ -355,10 +406,13 @@ def cmd_evaluate(flag_values: flags.FlagValues) -> None:
         return
     if flag_values["seeds"].present:
         raise T2LMError("--seeds applies to --protocol=families only (the other protocols use --seed)")
+    for name, instead in (("method", "--methods"), ("prompts", "--data")):
+        if flag_values[name].present:
+            raise T2LMError(f"--{name} applies to --protocol=families only (the other protocols use {instead})")
     from t2lm_jax.data.humanml3d import HumanML3DDataset
     from t2lm_jax.decode import LONG_TERM_METHODS
     from t2lm_jax.eval.protocol import long_term_protocol, single_action_protocol, write_report
-    from t2lm_jax.generate import Generator, check_seed
+    from t2lm_jax.generate import Generator, check_seed, check_transition_latents
 
     out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")  # before minutes of work
     check_seed(flag_values.seed)
@@ -378,6 +432,8 @@ def cmd_evaluate(flag_values: flags.FlagValues) -> None:
     evaluator = _evaluator(flag_values)
     generator = Generator.load(flag_values.model, sampling=_sampling(flag_values),
                                blend_frames=flag_values.blend_frames)
+    if "long" in protocols and "transition" in methods:
+        check_transition_latents(generator.model)  # before the single-action protocol's minutes
     seed = flag_values.seed
     results = {"data": str(dataset.root), "split": split, "model": flag_values.model or "bundled demo model",
                "evaluator": flag_values.evaluator or flag_values.evaluator_checkpoint, "seed": seed}
@@ -395,14 +451,17 @@ def cmd_evaluate(flag_values: flags.FlagValues) -> None:
 
 COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepare, "info": cmd_info,
                                                            "train": cmd_train, "export": cmd_export,
-                                                           "generate": cmd_generate, "evaluate": cmd_evaluate}
+                                                           "import": cmd_import, "generate": cmd_generate,
+                                                           "render": cmd_render, "evaluate": cmd_evaluate}
 COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror"),
     "info": ("data", "split", "min_motion_len"),
     "train": ("config", "workdir"),
     "export": ("workdir", "out", "overwrite"),
     "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
-                 *SAMPLING_FLAGS, "gif"),
+                 *SAMPLING_FLAGS, "formats"),
+    "render": ("input", "out", "overwrite", "formats", "fps"),
+    "import": ("t2mgpt_vq", "data", "out", "overwrite"),
     "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",
                  "evaluator_meta", "protocol", "seed", "replications", "mm_texts", "streams", "methods",
                  "blend_frames", *SAMPLING_FLAGS, "prompts", "seeds", "method"),

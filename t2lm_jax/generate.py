@@ -161,6 +161,13 @@ def _sentence_spans(num_frames: int, spans, method: str):
     return [(cuts[i], cuts[i + 1]) for i in range(len(spans))]
 
 
+def check_transition_latents(model: T2LMModel) -> None:
+    """T2LMError unless `model`'s VQ-VAE has transition latents (what the transition decode needs)."""
+    if model.decoder.transition is None:
+        raise T2LMError("the transition method needs a VQ-VAE trained with transition latents "
+                        "(--config.transition.num_latents > 0); this model has none: use concat")
+
+
 class Generator:
     """A model (`T2LMModel`: its `CodeSampler` and `MotionDecoder`) with how to sample and decode: texts and
     lengths in, motion and segments out.
@@ -175,6 +182,10 @@ class Generator:
             raise T2LMError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
         if not isinstance(sampling, SamplingConfig):
             raise T2LMError(f"sampling must be a SamplingConfig, got {type(sampling).__name__}")
+        if isinstance(blend_frames, bool) or not isinstance(blend_frames, (int, np.integer)) or blend_frames < 0:
+            raise T2LMError(f"blend_frames must be a non-negative integer, got {blend_frames!r}")
+        if method == "transition":
+            check_transition_latents(model)
         self.model = model
         self.sampling = sampling
         self.method = method
@@ -266,24 +277,23 @@ class Generator:
         return [self.decode([codes], "concat")[0] for codes in self.sentence_codes(prompts, rng, batch_size)]
 
 
-def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False, gif: bool = True,
-                  fps: int = FPS) -> Path:
-    """Writes OUT/joints.npy (T×J×3 float32, metres, Y up), features.npy (T×D float32), segments.json and
-    motion.gif (stick figure, one colour per sentence, caption shown). The folder appears complete or not
-    at all (written into a temporary sibling, then renamed)."""
+def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False,
+                  formats: Sequence[str] | None = None, fps: int = FPS) -> Path:
+    """Writes OUT/segments.json (text, start, end, requested and generated frames of each sentence; fps, method,
+    seed, sampling) and the motion in `formats` (`t2lm_jax.render.formats`: npy → joints.npy T×J×3 float32,
+    metres, Y up, and features.npy T×D; gif; mp4; bvh; html; default npy, gif, bvh, html). The folder appears
+    complete or not at all (written into a temporary sibling, then renamed)."""
+    from t2lm_jax.render.formats import DEFAULT_FORMATS, check_formats, write_motion_files
+
+    formats = check_formats(DEFAULT_FORMATS if formats is None else formats)
     out = Path(out)
     with staged_folder(out, overwrite, what="--out") as staging:
-        np.save(staging / "joints.npy", motion.joints)
-        np.save(staging / "features.npy", motion.features)
         summary = {
             "fps": fps, "frames": motion.num_frames, "method": motion.method, "seed": motion.seed,
             "sampling": dataclasses.asdict(motion.sampling),
             "segments": [dataclasses.asdict(segment) for segment in motion.segments],
         }
         (staging / "segments.json").write_text(json.dumps(summary, indent=2) + "\n")
-        if gif:
-            from t2lm_jax.render import render_gif
-
-            render_gif(motion.joints, staging / "motion.gif", fps=fps,
-                       segments=[(s.text, s.start, s.end) for s in motion.segments])
+        write_motion_files(staging, motion.joints, fps, [(s.text, s.start, s.end) for s in motion.segments],
+                           formats, features=motion.features)
     return out

@@ -54,8 +54,8 @@ def test_prepare_writes_a_readable_folder(tmp_path, capsys):
     "argv,message",
     [
         (["t2lm", "bogus"], "expected one command"),
-        (["t2lm", "--out=OUT/moonwalk", "prepare"], "expected one command (prepare, info, train, export, generate, "
-                                                    "evaluate) before the flags"),
+        (["t2lm", "--out=OUT/moonwalk", "prepare"], "expected one command (prepare, info, train, export, import, "
+                                                    "generate, render, evaluate) before the flags"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "extra"], "unexpected argument extra"),
         (["t2lm", "train", "--config.model.width=8"], "give --config=FILE:ARG before its overrides"),
         (["t2lm", "train"], "--config is required"),
@@ -134,7 +134,9 @@ def test_help_lists_the_commands_and_no_command_prints_it_on_stderr(capsys):
     assert printed.out.startswith("usage: t2lm COMMAND") and not printed.err
     for line in ("  prepare   Write a HumanML3D-layout dataset folder and print its summary.",
                  "  train     Train a stage (VQ-VAE, text-to-code or evaluator) from an ml_collections config.",
-                 "  generate  One continuous motion from sentences and lengths."):
+                 "  generate  One continuous motion from sentences and lengths.",
+                 "  render    Pictures and files of an existing motion.",
+                 "  import    A VQ-VAE trained elsewhere as a project VQ-VAE run."):
         assert line in printed.out.splitlines()
     assert "t2lm COMMAND --help" in printed.out
     assert cli.main(["t2lm"]) == 2
@@ -165,7 +167,7 @@ def test_command_help_shows_help_texts_and_defaults_and_wins_over_other_flags(tm
     text = capsys.readouterr().out
     assert text.startswith("usage: t2lm generate --flag=value ...\n\nOne continuous motion from sentences and lengths.")
     assert "  --method: <concat|independent|blend|transition>: How the sentences' codes" in text
-    assert "(default: 'concat')" in text and "  --[no]gif: Also write motion.gif." in text
+    assert "(default: 'concat')" in text and "  --formats: Files to write: npy (joints.npy, features.npy), gif, mp4" in text
     assert "--workdir" not in text and "--replications" not in text and not out.exists()
     assert cli.main(["t2lm", "train", "--help"]) == 0
     assert "--config.model.width=128" in capsys.readouterr().out
@@ -180,7 +182,8 @@ def test_command_help_shows_help_texts_and_defaults_and_wins_over_other_flags(tm
         (["prepare", "--out=OUT", "--model=m"], "--model"),
         (["export", "--workdir=w", "--out=OUT", "--config.model.width=8"], "--config.model.width"),
         (["train", "--config=vqvae:tiny", "--workdir=OUT", "--nooverwrite"], "--nooverwrite"),
-        (["info", "--data=OUT", "--nogif"], "--nogif"),
+        (["info", "--data=OUT", "--formats=gif"], "--formats"),
+        (["render", "--input=x.npy", "--out=OUT", "--model=m"], "--model"),
     ],
 )
 def test_a_flag_of_another_command_is_refused_before_any_work(tmp_path, capsys, args, flag):

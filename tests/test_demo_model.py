@@ -47,8 +47,8 @@ def test_readme_main_command_writes_a_motion_that_follows_its_sentences(tmp_path
     assert cli.main(argv) == 0
     capsys.readouterr()
     out = tmp_path / "demo"
-    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.gif",
-                                                     "segments.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.bvh",
+                                                     "motion.gif", "motion.html", "segments.json"]
     joints = np.load(out / "joints.npy")
     features = np.load(out / "features.npy")
     summary = json.loads((out / "segments.json").read_text())

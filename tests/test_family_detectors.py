@@ -393,11 +393,21 @@ def one_stream(tmp_path) -> Path:
     (["--protocol=families", "--prompts=LONG"], "outside the trained range"),
     (["--protocol=families", "--prompts=P", "--data=NOWHERE"], "split file not found"),
     (["--protocol=single", "--seeds=3"], "--seeds applies to --protocol=families only"),
+    (["--protocol=long", "--method=blend"], "--method applies to --protocol=families only"),
+    (["--protocol=single", "--prompts=P"], "--prompts applies to --protocol=families only"),
+    (["--protocol=families", "--prompts=P", "--method=transition"], "needs a VQ-VAE trained with transition"),
+    (["--protocol=families", "--prompts=P", "--method=blend", "--blend_frames=-1"], "blend_frames must be a non"),
+    (["--protocol=long", "--methods=concat,transition", "--data=STARTER", "--evaluator=starter"],
+     "needs a VQ-VAE trained with transition"),
 ])
 def test_cli_families_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, one_stream, flags, message):
     bad = _write(tmp_path / "bad.json", [[dict(GOOD_ITEM, frames="eighty")]])
     long = _write(tmp_path / "long.json", [[dict(GOOD_ITEM, frames=400)]])
-    replace = {"P": str(one_stream), "BAD": str(bad), "LONG": str(long), "NOWHERE": str(tmp_path / "nowhere")}
+    starter = tmp_path / "starter"  # an empty split: the model check comes before any motion is read
+    starter.mkdir()
+    (starter / "test.txt").write_text("")
+    replace = {"P": str(one_stream), "BAD": str(bad), "LONG": str(long), "NOWHERE": str(tmp_path / "nowhere"),
+               "STARTER": str(starter)}
     flags = [f.replace("=" + f.split("=", 1)[1], "=" + replace[f.split("=", 1)[1]])
              if "=" in f and f.split("=", 1)[1] in replace else f for f in flags]
     out = tmp_path / "never"

@@ -189,8 +189,8 @@ def test_generate_is_deterministic_and_lays_out_the_segments(runs, model_dir, tm
         assert result.num_frames == expected and result.segments[-1].end == expected
     assert greedy.num_frames == 104
     out = write_outputs(motion, tmp_path / "out")
-    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.gif",
-                                                     "segments.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.bvh",
+                                                     "motion.gif", "motion.html", "segments.json"]
     np.testing.assert_array_equal(np.load(out / "joints.npy"), motion.joints)
     summary = json.loads((out / "segments.json").read_text())
     assert summary["frames"] == 104 and summary["segments"][1]["text"] == "a person jumps forward"

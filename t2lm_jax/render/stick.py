@@ -1,6 +1,7 @@
 """Stick-figure pictures of joint positions [T, J, 3] (metres, Y up, floor at y = 0).
 
-`render_strip` writes a PNG of evenly spaced frames side by side; `render_gif` an animated GIF.
+`render_strip` writes a PNG of evenly spaced frames side by side; `render_gif` an animated GIF;
+`render_mp4` an H.264 video of every frame.
 Both draw with matplotlib's Agg canvas (no pyplot, no global state) through an orthographic camera
 computed here: the 3-D points are projected onto the screen once, and each frame only updates
 line data on one reused figure. Drawn: a floor grid (0.5 m squares), the root's trajectory on the
@@ -25,6 +26,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
+import warnings
 from pathlib import Path
 from typing import Optional, Sequence, Union
 
@@ -449,48 +451,21 @@ def gif_stride(num_frames: int, fps: float, max_frames: int) -> int:
     return max(math.ceil(num_frames / max_frames), math.ceil(fps / MAX_GIF_DELAY_FPS - 1e-9), 1)
 
 
-def render_gif(
-    joints,
-    path: PathLike,
-    fps: float = 20.0,
-    segments: Optional[Sequence[Segment]] = None,
-    *,
-    title: Optional[str] = None,
-    skeleton: Optional[Skeleton] = None,
-    view: str = "auto",
-    elevation: float = 15.0,
-    azimuth: float = -60.0,
-    size: Optional[tuple[float, float]] = None,
-    dpi: int = 100,
-    max_frames: int = 400,
-    loop: bool = True,
-) -> Path:
-    """Writes an animated GIF of joints [T, J, 3] played in real time at `fps`.
-
-    Every s-th frame is drawn, s = `gif_stride(T, fps, max_frames)` (1 for up to 400 frames at
-    20 fps), each shown for s / fps seconds (GIF delays are whole centiseconds). `segments` =
-    [(text, start, end), ...] (frames [start, end), ordered, non-overlapping) colour the figure per
-    sentence and show the current sentence as caption; `title` is a fixed line above it. `size`
-    (inches, default 4 wide, height from the view's shape) times `dpi` gives the pixel size.
-    Returns the path.
-    """
-    joints = _check_joints(joints)
-    skeleton = _skeleton(joints, skeleton)
-    path = _check_path(path, ".gif")
+def _check_fps(fps) -> float:
     if not isinstance(fps, (int, float, np.number)) or isinstance(fps, bool) or not fps > 0 or not math.isfinite(fps):
         raise T2LMError(f"fps must be a positive number, got {fps!r}")
-    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 1:
-        raise T2LMError(f"max_frames must be a positive integer, got {max_frames!r}")
-    num_frames = joints.shape[0]
-    segments = _check_segments(segments, num_frames)
-    scene = _Scene(joints, skeleton, segments, view, elevation, azimuth, float(fps))
-    stride = gif_stride(num_frames, float(fps), int(max_frames))
-    picks = list(range(0, num_frames, stride))
+    return float(fps)
 
+
+def _draw_frames(joints: np.ndarray, skeleton: Skeleton, segments, fps: float, picks: Sequence[int], *,
+                 title, view, elevation, azimuth, size, dpi) -> list[np.ndarray]:
+    """RGB images uint8 [H, W, 3] of frames `picks`: the figure, the caption of the sentence playing and the
+    clock (what `render_gif` and `render_mp4` show)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from PIL import Image
 
+    num_frames = joints.shape[0]
+    scene = _Scene(joints, skeleton, segments, view, elevation, azimuth, fps)
     top = 0.75 if (title or segments) else 0.3
     if title:
         top += 0.18 * (_wrap(title, (size or (4.0,))[0] - 0.2, 9).count("\n"))
@@ -526,7 +501,51 @@ def render_gif(
         caption.set_color(colour)
         clock.set_text(f"{frame / fps:5.2f} s  ({frame + 1}/{num_frames})")
         canvas.draw()
-        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    return images
+
+
+def render_gif(
+    joints,
+    path: PathLike,
+    fps: float = 20.0,
+    segments: Optional[Sequence[Segment]] = None,
+    *,
+    title: Optional[str] = None,
+    skeleton: Optional[Skeleton] = None,
+    view: str = "auto",
+    elevation: float = 15.0,
+    azimuth: float = -60.0,
+    size: Optional[tuple[float, float]] = None,
+    dpi: int = 100,
+    max_frames: int = 400,
+    loop: bool = True,
+) -> Path:
+    """Writes an animated GIF of joints [T, J, 3] played in real time at `fps`.
+
+    Every s-th frame is drawn, s = `gif_stride(T, fps, max_frames)` (1 for up to 400 frames at
+    20 fps), each shown for s / fps seconds (GIF delays are whole centiseconds). `segments` =
+    [(text, start, end), ...] (frames [start, end), ordered, non-overlapping) colour the figure per
+    sentence and show the current sentence as caption; `title` is a fixed line above it. `size`
+    (inches, default 4 wide, height from the view's shape) times `dpi` gives the pixel size.
+    Returns the path.
+    """
+    joints = _check_joints(joints)
+    skeleton = _skeleton(joints, skeleton)
+    path = _check_path(path, ".gif")
+    fps = _check_fps(fps)
+    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 1:
+        raise T2LMError(f"max_frames must be a positive integer, got {max_frames!r}")
+    num_frames = joints.shape[0]
+    segments = _check_segments(segments, num_frames)
+    stride = gif_stride(num_frames, fps, int(max_frames))
+    picks = list(range(0, num_frames, stride))
+
+    from PIL import Image
+
+    images = [Image.fromarray(image) for image in _draw_frames(
+        joints, skeleton, segments, fps, picks, title=title, view=view, elevation=elevation, azimuth=azimuth,
+        size=size, dpi=dpi)]
 
     # One palette for all frames, from a sample of them tiled together.
     sample = images[:: max(len(images) // 12, 1)][:12]
@@ -546,4 +565,54 @@ def render_gif(
     return _atomic_write(path, write)
 
 
-__all__: Sequence[str] = ("render_strip", "render_gif", "gif_stride", "LEFT_COLOUR", "RIGHT_COLOUR")
+MP4_BLOCK = 16  # H.264 frames padded (white) to a multiple of 16 pixels each way: no resizing by the encoder
+
+
+def render_mp4(
+    joints,
+    path: PathLike,
+    fps: float = 20.0,
+    segments: Optional[Sequence[Segment]] = None,
+    *,
+    title: Optional[str] = None,
+    skeleton: Optional[Skeleton] = None,
+    view: str = "auto",
+    elevation: float = 15.0,
+    azimuth: float = -60.0,
+    size: Optional[tuple[float, float]] = None,
+    dpi: int = 100,
+) -> Path:
+    """Writes an H.264 MP4 of joints [T, J, 3]: all T frames at `fps`, drawn as `render_gif` draws them (the
+    sentence playing as caption), through imageio-ffmpeg's ffmpeg binary (yuv420p: plays in browsers and
+    slides). Returns the path."""
+    joints = _check_joints(joints)
+    skeleton = _skeleton(joints, skeleton)
+    path = _check_path(path, ".mp4")
+    fps = _check_fps(fps)
+    segments = _check_segments(segments, joints.shape[0])
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise T2LMError(f"{path}: MP4 needs imageio-ffmpeg (python3 -m pip install imageio-ffmpeg)") from None
+    images = _draw_frames(joints, skeleton, segments, fps, range(joints.shape[0]), title=title, view=view,
+                          elevation=elevation, azimuth=azimuth, size=size, dpi=dpi)
+    height, width = images[0].shape[:2]
+    padded = (-height % MP4_BLOCK, -width % MP4_BLOCK)
+
+    def write(tmp: str) -> None:
+        writer = imageio_ffmpeg.write_frames(tmp, (width + padded[1], height + padded[0]), fps=fps,
+                                             codec="libx264", pix_fmt_out="yuv420p", quality=7,
+                                             macro_block_size=1, ffmpeg_log_level="error",
+                                             output_params=["-f", "mp4"])
+        with warnings.catch_warnings():  # JAX warns of any fork; subprocess execs ffmpeg at once, which is safe
+            warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+            writer.send(None)  # start ffmpeg
+        for image in images:
+            writer.send(np.ascontiguousarray(np.pad(image, ((0, padded[0]), (0, padded[1]), (0, 0)),
+                                                    constant_values=255)))
+        writer.close()
+
+    return _atomic_write(path, write)
+
+
+__all__: Sequence[str] = ("render_strip", "render_gif", "render_mp4", "gif_stride", "LEFT_COLOUR", "RIGHT_COLOUR")
