@@ -2,7 +2,8 @@
 text-following protocol by action family (`families`) and the VQ-VAE reconstruction report
 (`reconstruction`). The evaluator they score with is `t2lm_jax.evaluator`; its names are exported here too."""
 
-from t2lm_jax.evaluator import (
+from t2lm_jax import evaluator
+from t2lm_jax.evaluator import (  # noqa: F401  (re-exported: __all__ adds evaluator.__all__)
     BidirectionalGRU,
     Evaluator,
     EvaluatorConfig,
@@ -89,23 +90,6 @@ __all__ = [
     "load_prompt_streams",
     "text_following",
     "text_following_markdown",
-    "Evaluator",
-    "load_evaluator",
-    "save_evaluator",
-    "convert_state_dicts",
-    "load_flax_evaluator",
-    "load_official_evaluator",
-    "save_flax_evaluator",
-    "BidirectionalGRU",
-    "EvaluatorConfig",
-    "MotionEncoderBiGRUCo",
-    "MovementConvEncoder",
-    "TextEncoderBiGRUCo",
-    "build_modules",
-    "embed_motions",
-    "embed_texts",
-    "init_evaluator",
-    "parameter_shapes",
     "CONFIDENCE_Z",
     "DIVERSITY_PAIRS",
     "HUMANML3D_GT_JERK",
@@ -140,10 +124,4 @@ __all__ = [
     "transition_window_starts",
     "transition_windows",
     "window_embeddings_metrics",
-    "POS_CATEGORIES",
-    "POS_INDEX",
-    "VIP_WORDS",
-    "WordVectorizer",
-    "pos_category",
-    "pos_onehot",
-]
+] + list(evaluator.__all__)  # the evaluator's names, exported here too
