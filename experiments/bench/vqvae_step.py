@@ -9,10 +9,10 @@ mean of `--steps` timed steps of the jitted, donated update.
 from __future__ import annotations
 
 import argparse
-import time
 
 import jax
 import numpy as np
+from step_timing import time_update
 
 from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
@@ -37,24 +37,16 @@ def main() -> None:
                             optimizer, mesh, sharding, batch_sharding(mesh))
     rng = np.random.default_rng(0)
     batch = {"motion": rng.normal(size=(args.batch, args.window, dim)).astype(np.float32)}
-    start = time.perf_counter()
-    state, metrics = update(state, shard_batch(batch, mesh))
-    jax.block_until_ready(metrics)
-    compile_seconds = time.perf_counter() - start
-    times = []
-    for _ in range(args.steps):
-        start = time.perf_counter()
-        state, metrics = update(state, shard_batch(batch, mesh))
-        jax.block_until_ready(metrics)
-        times.append(time.perf_counter() - start)
+    state, tflop, compile_seconds, times = time_update(update, state, shard_batch(batch, mesh), args.steps)
     encoder = count_parameters(state.params["encoder"])
     decoder = count_parameters(state.params["decoder"])
     books = count_parameters(vqvae.codebooks(state.params, state.extra))
     print(f"config {args.config}: K={vqvae.quantizer.num_books} C={vqvae.quantizer.codebook_size} "
           f"d={vqvae.model.code_dim} width={vqvae.model.width}; {jax.devices()[0].platform} x{mesh.size}")
     print(f"parameters: encoder {encoder:,} + decoder {decoder:,} + codebooks {books:,} = {encoder + decoder + books:,}")
-    print(f"batch {args.batch} x {args.window} frames: first step (compile) {compile_seconds:.2f} s; "
-          f"step {np.mean(times):.3f} s mean of {args.steps} ({', '.join(f'{t:.3f}' for t in times)})")
+    print(f"batch {args.batch} x {args.window} frames: first step {compile_seconds:.2f} s; "
+          f"step {np.mean(times):.3f} s mean of {args.steps} ({', '.join(f'{t:.3f}' for t in times)}); "
+          f"XLA cost analysis: {tflop:.2f} TFLOP per step")
 
 
 if __name__ == "__main__":
