@@ -523,8 +523,9 @@ def _not_a_flag_of(command: str, name: str) -> str:
     return f"unknown flag --{name} for {command} (t2lm {command} --help lists its flags)"
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Parses the command's flags, runs it; returns the exit code (2 for user errors)."""
+def main(argv: Optional[Sequence[str]] = None, compilation_cache: bool = False) -> int:
+    """Parses the command's flags, runs it; returns the exit code (2 for user errors). `compilation_cache`: turn
+    on JAX's persistent compilation cache before the command runs (`t2lm_jax.compilation_cache`)."""
     args = list(sys.argv if argv is None else argv)[1:]
     commands = ", ".join(COMMANDS)
     if not args:
@@ -564,6 +565,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if len(rest) > 1:
         print(f"{prefix} unexpected argument {' '.join(rest[1:])} (flags are --name=value)", file=sys.stderr)
         return 2
+    if compilation_cache:
+        from t2lm_jax.compilation_cache import enable_compilation_cache
+
+        enable_compilation_cache()
     try:
         COMMANDS[command](flag_values)
     except T2LMError as error:
@@ -579,8 +584,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def run() -> None:
-    """Console-script entry point."""
-    sys.exit(main())
+    """Console-script entry point (also ``python3 -m t2lm_jax.cli``): `main` with JAX's persistent compilation
+    cache on (`t2lm_jax.compilation_cache`)."""
+    sys.exit(main(compilation_cache=True))
 
 
 if __name__ == "__main__":

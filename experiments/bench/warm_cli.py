@@ -1,0 +1,70 @@
+"""A warm `t2lm generate` against Python + JAX start-up, side by side in one run.
+
+    python3 experiments/bench/warm_cli.py [--repeats 3] [--out experiments/results/warm_cli.md]
+
+Times, as subprocesses of this script, in one run: `python3 -c "import jax, flax.linen"`; the README's
+`t2lm generate` (three sentences, 12 s of motion) with a fresh compilation cache folder (cold), then again
+(warm: programs read from the cache), once with --formats=npy and once with the default formats
+(npy,gif,bvh,html). Each figure is the median of `--repeats` runs; the warm/import ratio is the target
+(<= 3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+README_ARGS = ["generate", "--text=a person raises both arms up high.", "--length=60",
+               "--text=the person walks forward.", "--length=100", "--text=a person does two deep squats.",
+               "--length=80", "--overwrite"]
+
+
+def seconds(command: list[str], env: dict) -> float:
+    start = time.perf_counter()
+    done = subprocess.run(command, env=env, capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    if done.returncode:
+        sys.exit(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--out", default="experiments/results/warm_cli.md")
+    args = parser.parse_args()
+    python = sys.executable
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ)
+        imports = statistics.median(seconds([python, "-c", "import jax, flax.linen"], env)
+                                    for _ in range(args.repeats))
+        rows.append(("python3 -c \"import jax, flax.linen\"", imports))
+        for formats in ("npy", "npy,gif,bvh,html"):
+            cold, warm = [], []
+            for repeat in range(args.repeats):
+                run_env = dict(env, T2LM_JAX_CACHE=str(Path(tmp) / f"cache_{formats}_{repeat}"))
+                command = [python, "-m", "t2lm_jax.cli", *README_ARGS, f"--out={Path(tmp) / 'out'}",
+                           f"--formats={formats}"]
+                cold.append(seconds(command, run_env))
+                warm.append(seconds(command, run_env))
+            rows.append((f"t2lm generate (README) --formats={formats}, cold cache", statistics.median(cold)))
+            rows.append((f"t2lm generate (README) --formats={formats}, warm cache", statistics.median(warm)))
+    lines = ["# Warm CLI against Python + JAX start-up", "",
+             f"`python3 experiments/bench/warm_cli.py --repeats {args.repeats}` (medians of {args.repeats} runs, "
+             f"one run of the script, {os.cpu_count()} CPU cores):", "",
+             "| command | seconds | / import |", "|---|---:|---:|"]
+    for name, value in rows:
+        lines.append(f"| {name} | {value:.2f} | {value / imports:.2f} |")
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
