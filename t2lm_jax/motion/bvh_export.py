@@ -95,9 +95,6 @@ def _two_bone_middle(start: np.ndarray, middle: np.ndarray, end: np.ndarray, upp
     `lower`) that share the error between the middle joint and the end: of the points on the arc from the
     direction of the frame's `middle` [T, 3] to the middle of a limb that reaches `end` [T, 3] exactly (where it
     can be reached), the one whose larger error (middle joint's, or end's once aimed at) is smallest."""
-    def unit(v):
-        return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
-
     axis = end - start
     distance = np.linalg.norm(axis, axis=-1)
     safe = np.maximum(distance, 1e-9)
@@ -106,8 +103,8 @@ def _two_bone_middle(start: np.ndarray, middle: np.ndarray, end: np.ndarray, upp
     axis_unit = axis / safe[:, None]
     side = middle - start
     side -= np.einsum("ti,ti->t", side, axis_unit)[:, None] * axis_unit
-    reach = start + along[:, None] * axis_unit + radius[:, None] * unit(side)
-    first, last = unit(middle - start), unit(reach - start)
+    reach = start + along[:, None] * axis_unit + radius[:, None] * _unit(side)
+    first, last = _unit(middle - start), _unit(reach - start)
     cos = np.clip(np.einsum("ti,ti->t", first, last), -1.0, 1.0)
     angle = np.arccos(cos)
     best = np.full(len(start), np.inf)
@@ -115,7 +112,7 @@ def _two_bone_middle(start: np.ndarray, middle: np.ndarray, end: np.ndarray, upp
     for alpha in np.linspace(0.0, 1.0, steps):  # slerp from `first` to `last`
         weights = np.where(angle > 1e-9, np.sin((1 - alpha) * angle) / np.maximum(np.sin(angle), 1e-12), 1 - alpha)
         weights_last = np.where(angle > 1e-9, np.sin(alpha * angle) / np.maximum(np.sin(angle), 1e-12), alpha)
-        candidate = start + upper * unit(weights[:, None] * first + weights_last[:, None] * last)
+        candidate = start + upper * _unit(weights[:, None] * first + weights_last[:, None] * last)
         error = np.maximum(np.linalg.norm(candidate - middle, axis=-1),
                            np.abs(np.linalg.norm(end - candidate, axis=-1) - lower))
         better = error < best
