@@ -457,6 +457,13 @@ def _check_fps(fps) -> float:
     return float(fps)
 
 
+def _check_animation(joints, path: PathLike, suffix: str, fps, segments, skeleton):
+    """(joints, skeleton, path, fps, segments) of `render_gif` / `render_mp4`, each checked."""
+    joints = _check_joints(joints)
+    return (joints, _skeleton(joints, skeleton), _check_path(path, suffix), _check_fps(fps),
+            _check_segments(segments, joints.shape[0]))
+
+
 def _draw_frames(joints: np.ndarray, skeleton: Skeleton, segments, fps: float, picks: Sequence[int], *,
                  title, view, elevation, azimuth, size, dpi) -> list[np.ndarray]:
     """RGB images uint8 [H, W, 3] of frames `picks`: the figure, the caption of the sentence playing and the
@@ -530,14 +537,10 @@ def render_gif(
     (inches, default 4 wide, height from the view's shape) times `dpi` gives the pixel size.
     Returns the path.
     """
-    joints = _check_joints(joints)
-    skeleton = _skeleton(joints, skeleton)
-    path = _check_path(path, ".gif")
-    fps = _check_fps(fps)
+    joints, skeleton, path, fps, segments = _check_animation(joints, path, ".gif", fps, segments, skeleton)
     if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 1:
         raise T2LMError(f"max_frames must be a positive integer, got {max_frames!r}")
     num_frames = joints.shape[0]
-    segments = _check_segments(segments, num_frames)
     stride = gif_stride(num_frames, fps, int(max_frames))
     picks = list(range(0, num_frames, stride))
 
@@ -585,11 +588,7 @@ def render_mp4(
     """Writes an H.264 MP4 of joints [T, J, 3]: all T frames at `fps`, drawn as `render_gif` draws them (the
     sentence playing as caption), through imageio-ffmpeg's ffmpeg binary (yuv420p: plays in browsers and
     slides). Returns the path."""
-    joints = _check_joints(joints)
-    skeleton = _skeleton(joints, skeleton)
-    path = _check_path(path, ".mp4")
-    fps = _check_fps(fps)
-    segments = _check_segments(segments, joints.shape[0])
+    joints, skeleton, path, fps, segments = _check_animation(joints, path, ".mp4", fps, segments, skeleton)
     try:
         import imageio_ffmpeg
     except ImportError:
