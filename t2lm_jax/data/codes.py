@@ -191,8 +191,10 @@ def code_set_meta(dataset: HumanML3DDataset, frames_per_code: int, offsets: Sequ
 
 
 def build_code_set(dataset: HumanML3DDataset, encoder: WindowEncoder, embed: Embed, sources: Mapping,
-                   offsets: Sequence[int], mirror: bool, max_frames: int, progress: bool = True) -> CodeSet:
-    """Encodes the windows of `dataset` (`encode_windows`) and embeds their captions, each once (`embed`)."""
+                   offsets: Sequence[int], mirror: bool, max_frames: int, progress: bool = True,
+                   meta: Optional[dict] = None) -> CodeSet:
+    """Encodes the windows of `dataset` (`encode_windows`) and embeds their captions, each once (`embed`);
+    `meta`: its `code_set_meta` when the caller has it already."""
     codes, lengths, captions = encode_windows(dataset, encoder, offsets, mirror, max_frames, progress)
     texts = list(dict.fromkeys(text for texts in captions for text in texts))
     position = {text: row for row, text in enumerate(texts)}
@@ -202,7 +204,8 @@ def build_code_set(dataset: HumanML3DDataset, encoder: WindowEncoder, embed: Emb
     embedding, token_states, token_mask = embed(texts)
     if token_states is not None:
         token_states = np.asarray(token_states).astype(np.float16)
-    meta = code_set_meta(dataset, encoder.frames_per_code, offsets, mirror, max_frames, sources)
+    if meta is None:
+        meta = code_set_meta(dataset, encoder.frames_per_code, offsets, mirror, max_frames, sources)
     return CodeSet(codes, lengths, item_variant, item_text, texts, np.asarray(embedding, np.float32), meta,
                    token_states, token_mask)
 
@@ -218,7 +221,7 @@ def cached_code_set(path: Path, dataset: HumanML3DDataset, encoder: WindowEncode
             logger.info("reusing %s (%d windows, %d items)", path, len(stored.lengths), len(stored))
             return stored
         logger.info("%s was made from other sources; recomputing it", path)
-    code_set = build_code_set(dataset, encoder, embed, sources, offsets, mirror, max_frames, progress)
+    code_set = build_code_set(dataset, encoder, embed, sources, offsets, mirror, max_frames, progress, meta)
     path.parent.mkdir(parents=True, exist_ok=True)
     code_set.save(path)
     return code_set
