@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from flax import traverse_util
 from safetensors.numpy import load_file, save_file
@@ -129,7 +128,7 @@ def _check_shapes(flat: Mapping[str, np.ndarray], expected, prefix: str, path: P
 
 def _unflatten(flat: Mapping[str, np.ndarray], prefix: str) -> dict:
     start = prefix + "/"
-    inner = {key[len(start):]: jnp.asarray(value) for key, value in flat.items() if key.startswith(start)}
+    inner = {key[len(start):]: jax.device_put(value) for key, value in flat.items() if key.startswith(start)}
     return traverse_util.unflatten_dict(inner, sep="/")
 
 
@@ -208,7 +207,7 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
                             f"model.json's VQ-VAE needs {list(shape)}")
     params = _unflatten(vqvae_arrays, "params")
     transition = params.get("transition") if vqvae.transition_latents else None
-    decoder = MotionDecoder(vqvae.model, params["decoder"], jnp.asarray(vqvae_arrays["codebooks"]),
+    decoder = MotionDecoder(vqvae.model, params["decoder"], jax.device_put(vqvae_arrays["codebooks"]),
                             np.asarray(vqvae_arrays["normalization/mean"], np.float32),
                             np.asarray(vqvae_arrays["normalization/std"], np.float32), transition)
     text2code_arrays = _read_tensors(folder / TEXT2CODE_FILE)

@@ -2,13 +2,13 @@
 
 `render_strip` writes a PNG of evenly spaced frames side by side; `render_gif` an animated GIF;
 `render_mp4` an H.264 video of every frame.
-Both draw with matplotlib's Agg canvas (no pyplot, no global state) through an orthographic camera
-computed here: the 3-D points are projected onto the screen once, and each frame only updates
-line data on one reused figure. Drawn: a floor grid (0.5 m squares), the root's trajectory on the
-floor (faint in full, solid up to the current frame), a grey shadow of the body on the floor, and
-the kinematic chains, far ones behind near ones. Colours: left limbs blue, right limbs red, spine
-dark grey; with `segments` every sentence gets its own hue (spine in the hue, left limbs a dark
-shade of it, right limbs a light shade), and its caption is shown while it plays.
+All three share one orthographic camera and scene computed here (`_Scene`): the 3-D points are projected
+onto the screen once. The strip draws it with matplotlib's Agg canvas (no pyplot, no global state); the
+animations are painted with Pillow by `t2lm_jax.render.raster`, a few milliseconds a frame. Drawn: a floor
+grid (0.5 m squares), the root's trajectory on the floor (dashed in full, solid up to the current frame),
+a grey shadow of the body on the floor, and the kinematic chains, far ones behind near ones. Colours: left
+limbs blue, right limbs red, spine dark grey; with `segments` every sentence gets its own hue (spine in the
+hue, left limbs a dark shade of it, right limbs a light shade), and its caption is shown while it plays.
 
 View: "fixed" keeps one window over the whole motion for every frame; "follow" keeps a window of one
 size centred on the (1 s moving-average) root; "auto" picks "fixed" when the root stays within a
@@ -159,9 +159,9 @@ def _camera(elevation: float, azimuth: float) -> tuple[np.ndarray, np.ndarray, n
 
 def _shade(colour: str, amount: float) -> tuple[float, float, float]:
     """amount < 0 darkens towards black, > 0 lightens towards white."""
-    from matplotlib.colors import to_rgb
+    from PIL import ImageColor
 
-    rgb = np.array(to_rgb(colour))
+    rgb = np.array(ImageColor.getrgb(colour)[:3]) / 255.0
     rgb = rgb * (1 + amount) if amount < 0 else rgb + (1 - rgb) * amount
     return tuple(float(c) for c in np.clip(rgb, 0, 1))
 
@@ -239,6 +239,11 @@ class _Scene:
         self.window_lo, self.window_hi = projected.min(0), projected.max(0)
         self.centre_screen = self.centre @ self.basis
         self.artists = None
+        self._head = _head_joint(skeleton)
+        self._centre_chain = [_side(skeleton, c) for c in skeleton.kinematic_chains].index("centre")
+        self._colour_sets = [_chain_colours(skeleton, None)] + [
+            _chain_colours(skeleton, SEGMENT_COLOURS[i % len(SEGMENT_COLOURS)]) for i in range(len(segments))
+        ]
 
     @staticmethod
     def _floor_corners(lo, hi) -> np.ndarray:
@@ -267,29 +272,64 @@ class _Scene:
             size[1] = size[0] / aspect
         return (mid[0] - size[0] / 2, mid[0] + size[0] / 2), (mid[1] - size[1] / 2, mid[1] + size[1] / 2)
 
-    def build(self, ax, line_width: float = 2.6):
-        """Creates the artists on `ax` (floor, grid, trace, shadow, chains, head)."""
-        from matplotlib.collections import LineCollection
-        from matplotlib.patches import Polygon
-
-        ax.set_axis_off()
-        ax.set_aspect("auto")
+    def floor_geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """(corners [4, 2], grid lines [N, 2, 2]) of the floor in screen coordinates; grid squares of
+        GRID_STEP metres, doubled until there are at most 120 lines each way."""
         lo, hi = self.floor_lo, self.floor_hi
         step = GRID_STEP
         while max((hi - lo) / step) > 120:
             step *= 2
-        corners = self._floor_corners(lo, hi) @ self.basis
-        ax.add_patch(Polygon(corners, closed=True, facecolor=FLOOR_COLOUR, edgecolor="none", zorder=0))
         lines = []
         for x in np.arange(math.ceil(lo[0] / step) * step, hi[0] + 1e-9, step):
             lines.append(np.array([[x, 0, lo[1]], [x, 0, hi[1]]]) @ self.basis)
         for z in np.arange(math.ceil(lo[1] / step) * step, hi[1] + 1e-9, step):
             lines.append(np.array([[lo[0], 0, z], [hi[0], 0, z]]) @ self.basis)
-        ax.add_collection(LineCollection(lines, colors=GRID_COLOUR, linewidths=0.6, zorder=1))
+        return self._floor_corners(lo, hi) @ self.basis, np.array(lines).reshape(-1, 2, 2)
 
+    def _colours(self, frame: int) -> list:
+        segment = self.segment_at(frame)
+        return self._colour_sets[0 if segment is None else segment + 1]
+
+    def chains_far_to_near(self, frame: int) -> list[tuple[np.ndarray, object]]:
+        """[(screen points [n, 2], colour)] of the kinematic chains at `frame`, farthest from the camera first
+        (the order to paint them in)."""
+        colours = self._colours(frame)
+        chains = self.skeleton.kinematic_chains
+        order = np.argsort([self.depth[frame, list(chain)].mean() for chain in chains], kind="stable")
+        return [(self.screen[frame, list(chains[i])], colours[i]) for i in order]
+
+    def head(self, frame: int) -> tuple[np.ndarray, object]:
+        """(screen point [2], colour) of the head disc: the spine's colour."""
+        colours = self._colours(frame)
+        return self.screen[frame, self._head], colours[self._centre_chain]
+
+    def shadow_pieces(self, frame: int) -> list[np.ndarray]:
+        """The body's shadow on the floor at `frame`: screen points [n, 2] per chain."""
+        return [self.shadow[frame, list(chain)] for chain in self.skeleton.kinematic_chains]
+
+    def past_traces(self, frame: int) -> list[tuple[np.ndarray, object]]:
+        """[(screen points [n, 2], colour)]: the root's floor path up to `frame`, per sentence in its hue."""
+        if not self.segments:
+            return [(self.trace[: frame + 1], "#555555")]
+        pieces = []
+        for index, (_, start, end) in enumerate(self.segments):
+            stop = min(frame + 1, end)
+            pieces.append((self.trace[start:stop] if stop > start else self.trace[:0],
+                           SEGMENT_COLOURS[index % len(SEGMENT_COLOURS)]))
+        return pieces
+
+    def build(self, ax, line_width: float = 2.6):
+        """Creates matplotlib artists on `ax` (floor, grid, trace, shadow, chains, head); `update` moves them."""
+        from matplotlib.collections import LineCollection
+        from matplotlib.patches import Polygon
+
+        ax.set_axis_off()
+        ax.set_aspect("auto")
+        corners, grid = self.floor_geometry()
+        ax.add_patch(Polygon(corners, closed=True, facecolor=FLOOR_COLOUR, edgecolor="none", zorder=0))
+        ax.add_collection(LineCollection(list(grid), colors=GRID_COLOUR, linewidths=0.6, zorder=1))
         ax.plot(self.trace[:, 0], self.trace[:, 1], color="#999999", lw=0.8, ls=(0, (2, 2)), zorder=2)
-        past_colours = [SEGMENT_COLOURS[i % len(SEGMENT_COLOURS)] for i in range(len(self.segments))] or ["#555555"]
-        past = [ax.plot([], [], color=c, lw=1.6, zorder=3)[0] for c in past_colours]
+        past = [ax.plot([], [], color=colour, lw=1.6, zorder=3)[0] for _, colour in self.past_traces(0)]
         shadow = ax.plot([], [], color=SHADOW_COLOUR, lw=line_width * 0.9, solid_capstyle="round", zorder=4)[0]
         chains = [
             ax.plot([], [], lw=line_width, marker="o", markersize=line_width * 0.9, solid_capstyle="round",
@@ -298,44 +338,25 @@ class _Scene:
         ]
         head = ax.plot([], [], marker="o", markersize=line_width * 2.6, ls="none", zorder=10)[0]
         self.artists = dict(past=past, shadow=shadow, chains=chains, head=head)
-        self._head = _head_joint(self.skeleton)
-        self._colour_sets = [_chain_colours(self.skeleton, None)] + [
-            _chain_colours(self.skeleton, SEGMENT_COLOURS[i % len(SEGMENT_COLOURS)]) for i in range(len(self.segments))
-        ]
-        # Shadow: all chains in one line, NaN-separated.
-        pieces = []
-        for chain in self.skeleton.kinematic_chains:
-            pieces.extend(list(chain) + [-1])
-        self._shadow_index = np.array(pieces)
 
     def update(self, frame: int) -> None:
-        """Sets the artists' data to `frame`."""
+        """Sets the matplotlib artists' data to `frame`."""
         art = self.artists
-        segment = self.segment_at(frame)
-        colours = self._colour_sets[0 if segment is None else segment + 1]
-        order = np.argsort([self.depth[frame, list(chain)].mean() for chain in self.skeleton.kinematic_chains])
-        for rank, chain_index in enumerate(order):
-            chain = list(self.skeleton.kinematic_chains[chain_index])
-            line = art["chains"][chain_index]
-            line.set_data(self.screen[frame, chain, 0], self.screen[frame, chain, 1])
-            line.set_color(colours[chain_index])
-            line.set_markerfacecolor(colours[chain_index])
-            line.set_markeredgecolor(colours[chain_index])
+        for rank, (points, colour) in enumerate(self.chains_far_to_near(frame)):
+            line = art["chains"][rank]
+            line.set_data(points[:, 0], points[:, 1])
+            line.set_color(colour)
+            line.set_markerfacecolor(colour)
+            line.set_markeredgecolor(colour)
             line.set_zorder(10 + rank)
-        centre_colour = colours[[_side(self.skeleton, c) for c in self.skeleton.kinematic_chains].index("centre")]
-        art["head"].set_data([self.screen[frame, self._head, 0]], [self.screen[frame, self._head, 1]])
-        art["head"].set_color(centre_colour)
-        art["head"].set_zorder(10 + len(order))
-        shadow = self.shadow[frame][np.maximum(self._shadow_index, 0)]
-        shadow[self._shadow_index < 0] = np.nan
+        head, colour = self.head(frame)
+        art["head"].set_data([head[0]], [head[1]])
+        art["head"].set_color(colour)
+        art["head"].set_zorder(10 + len(art["chains"]))
+        shadow = np.concatenate([np.concatenate([piece, np.full((1, 2), np.nan)]) for piece in self.shadow_pieces(frame)])
         art["shadow"].set_data(shadow[:, 0], shadow[:, 1])
-        if self.segments:
-            for index, (line, (_, start, end)) in enumerate(zip(art["past"], self.segments)):
-                stop = min(frame + 1, end)
-                points = self.trace[start:stop] if stop > start else self.trace[:0]
-                line.set_data(points[:, 0], points[:, 1])
-        else:
-            art["past"][0].set_data(self.trace[: frame + 1, 0], self.trace[: frame + 1, 1])
+        for line, (points, _) in zip(art["past"], self.past_traces(frame)):
+            line.set_data(points[:, 0], points[:, 1])
 
     def caption(self, frame: int) -> tuple[str, str]:
         """(text, colour) of the segment playing at `frame` ("" if none)."""
@@ -465,11 +486,10 @@ def _check_animation(joints, path: PathLike, suffix: str, fps, segments, skeleto
 
 
 def _draw_frames(joints: np.ndarray, skeleton: Skeleton, segments, fps: float, picks: Sequence[int], *,
-                 title, view, elevation, azimuth, size, dpi) -> list[np.ndarray]:
-    """RGB images uint8 [H, W, 3] of frames `picks`: the figure, the caption of the sentence playing and the
-    clock (what `render_gif` and `render_mp4` show)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+                 title, view, elevation, azimuth, size, dpi) -> list:
+    """RGB PIL images of frames `picks`: the figure, the caption of the sentence playing and the
+    clock (what `render_gif` and `render_mp4` show), painted by `t2lm_jax.render.raster`."""
+    from t2lm_jax.render.raster import paint_frames
 
     num_frames = joints.shape[0]
     scene = _Scene(joints, skeleton, segments, view, elevation, azimuth, fps)
@@ -478,38 +498,17 @@ def _draw_frames(joints: np.ndarray, skeleton: Skeleton, segments, fps: float, p
         top += 0.18 * (_wrap(title, (size or (4.0,))[0] - 0.2, 9).count("\n"))
     if size is None:
         size = (4.0, top + 4.0 * scene.window_aspect(low=0.6, high=1.4))
-    width, height = size
-    fig = Figure(figsize=size, dpi=dpi, facecolor="white")
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes([0.0, 0.0, 1.0, 1 - top / height])
-    scene.build(ax)
-    aspect = width / (height - top)
-    if not scene.follow:
-        ax.set_xlim(*scene.limits(0, aspect)[0])
-        ax.set_ylim(*scene.limits(0, aspect)[1])
-    y = 1 - 0.08 / height
-    if title:
-        title_artist = fig.text(0.5, y, _wrap(title, width - 0.2, 9), ha="center", va="top", fontsize=9)
-        y -= (title_artist.get_text().count("\n") + 1) * 0.18 / height
-    caption = fig.text(0.5, y, "", ha="center", va="top", fontsize=9, weight="bold")
-    clock = fig.text(0.98, 0.02, "", ha="right", va="bottom", fontsize=7, color="#555555")
-    if not segments:
-        _side_legend(fig, 0.02, 0.02, 7)
+    width, _ = size
+    title_text = _wrap(title, width - 0.2, 9) if title else ""
+    caption_top = 0.08 + ((title_text.count("\n") + 1) * 0.18 if title_text else 0.0)
 
-    images = []
-    for frame in picks:
-        scene.update(frame)
-        if scene.follow:
-            xlim, ylim = scene.limits(frame, aspect)
-            ax.set_xlim(*xlim)
-            ax.set_ylim(*ylim)
+    def caption_of(frame: int):
         text, colour = scene.caption(frame)
-        caption.set_text(_wrap(text, width - 0.2, 9, max_lines=2))
-        caption.set_color(colour)
-        clock.set_text(f"{frame / fps:5.2f} s  ({frame + 1}/{num_frames})")
-        canvas.draw()
-        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-    return images
+        return _wrap(text, width - 0.2, 9, max_lines=2), colour
+
+    return paint_frames(scene, picks, size=size, top=top, dpi=dpi, title=title_text, caption_top=caption_top,
+                        legend=not segments, caption_of=caption_of,
+                        clock_of=lambda frame: f"{frame / fps:5.2f} s  ({frame + 1}/{num_frames})")
 
 
 def render_gif(
@@ -546,16 +545,15 @@ def render_gif(
 
     from PIL import Image
 
-    images = [Image.fromarray(image) for image in _draw_frames(
-        joints, skeleton, segments, fps, picks, title=title, view=view, elevation=elevation, azimuth=azimuth,
-        size=size, dpi=dpi)]
+    images = _draw_frames(joints, skeleton, segments, fps, picks, title=title, view=view, elevation=elevation,
+                          azimuth=azimuth, size=size, dpi=dpi)
 
     # One palette for all frames, from a sample of them tiled together.
     sample = images[:: max(len(images) // 12, 1)][:12]
     tile = Image.new("RGB", (sample[0].width, sample[0].height * len(sample)))
     for index, image in enumerate(sample):
         tile.paste(image, (0, index * image.height))
-    palette = tile.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    palette = tile.quantize(colors=255, method=Image.Quantize.FASTOCTREE)
     frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
     delay_ms = 1000.0 * stride / float(fps)
 
@@ -593,8 +591,9 @@ def render_mp4(
         import imageio_ffmpeg
     except ImportError:
         raise T2LMError(f"{path}: MP4 needs imageio-ffmpeg (python3 -m pip install imageio-ffmpeg)") from None
-    images = _draw_frames(joints, skeleton, segments, fps, range(joints.shape[0]), title=title, view=view,
-                          elevation=elevation, azimuth=azimuth, size=size, dpi=dpi)
+    images = [np.asarray(image) for image in _draw_frames(
+        joints, skeleton, segments, fps, range(joints.shape[0]), title=title, view=view, elevation=elevation,
+        azimuth=azimuth, size=size, dpi=dpi)]
     height, width = images[0].shape[:2]
     padded = (-height % MP4_BLOCK, -width % MP4_BLOCK)
 
