@@ -72,6 +72,12 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "min_motion_len": partial(flags.DEFINE_integer, "min_motion_len", None, "Shortest motion the reader keeps; "
                               "default 40 for 22 joints."),
     "workdir": partial(flags.DEFINE_string, "workdir", None, "Checkpoints, config and logs of a training run."),
+    "coordinator_address": partial(flags.DEFINE_string, "coordinator_address", None, "Multi-process training: "
+                                   "HOST:PORT of process 0, which every process connects to."),
+    "num_processes": partial(flags.DEFINE_integer, "num_processes", None, "Multi-process training: how many "
+                             "processes take part."),
+    "process_id": partial(flags.DEFINE_integer, "process_id", None, "Multi-process training: this process's "
+                          "index, 0..num_processes-1 (0 writes the logs)."),
     "text": partial(flags.DEFINE_multi_string, "text", [], "A sentence of the stream, in order"),
     "length": partial(flags.DEFINE_multi_integer, "length", [], "Frames (20 fps) of each --text, in the same "
                       "order"),
@@ -180,6 +186,8 @@ def cmd_train(flag_values: flags.FlagValues) -> None:
 
     --config=vqvae:tiny: a config shipped in t2lm_jax/configs (vqvae, t2m or evaluator) or the path of a config
     file, every field overridable (--config.model.width=128); resumes from the latest checkpoint in --workdir.
+    Several processes (hosts): the same command on each with --coordinator_address=HOST:PORT --num_processes=N
+    --process_id=I, or none of them under a launcher JAX reads (Slurm, MPI, a Cloud TPU slice).
     """
     if not flag_values["config"].present:
         raise T2LMError("--config is required (e.g. --config=vqvae:tiny)")
@@ -190,6 +198,9 @@ def cmd_train(flag_values: flags.FlagValues) -> None:
         last_line = [line for line in str(error).splitlines() if line.strip()][-1].strip()
         raise T2LMError(f"--config: {last_line}") from None
     workdir = _require(flag_values, "workdir")
+    from t2lm_jax.train.distributed import initialize
+
+    initialize(flag_values.coordinator_address, flag_values.num_processes, flag_values.process_id)
     from t2lm_jax.train.stages import train_and_evaluate
 
     train_and_evaluate(config, workdir)
@@ -456,7 +467,7 @@ COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepar
 COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror"),
     "info": ("data", "split", "min_motion_len"),
-    "train": ("config", "workdir"),
+    "train": ("config", "workdir", "coordinator_address", "num_processes", "process_id"),
     "export": ("workdir", "out", "overwrite"),
     "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
                  *SAMPLING_FLAGS, "formats"),

@@ -82,6 +82,12 @@ def test_shapes_and_determinism(source):
     np.testing.assert_array_equal(batch["motion"], vqvae_batch(source, 3, 7, 16)["motion"])
     short = vqvae_batch(source, 3, 7, 4, window=32)
     assert short["motion"].shape == (4, 32, D)
+    # A process's rows of a multi-process run are those rows of the whole batch, bit for bit.
+    whole = vqvae_batch(source, 3, 7, 16, return_info=True)
+    for rows in (slice(0, 4), slice(4, 12), slice(12, 16)):
+        part = vqvae_batch(source, 3, 7, 16, return_info=True, rows=rows)
+        for key in ("motion", "mask", "motion_index", "start", "speed", "mirrored"):
+            np.testing.assert_array_equal(part[key], whole[key][rows], err_msg=key)
     with pytest.raises(T2LMError):
         vqvae_batch(source, 3, 7, 4, window=65)
 

@@ -123,6 +123,10 @@ def test_code_set_is_reused_and_batches_are_pure_functions_of_seed_and_step(runs
     first = stage._train_batch(code_set, 0, 8, 3)
     again = stage._train_batch(code_set, 0, 8, 3)
     other = stage._train_batch(code_set, 0, 8, 4)
+    # One process's rows of a multi-process run: the same rows of the whole batch.
+    part = stage._train_batch(code_set, 0, 8, 3, rows=slice(4, 8))
+    for leaf, leaf_whole in zip(jax.tree_util.tree_leaves(part), jax.tree_util.tree_leaves(first)):
+        np.testing.assert_array_equal(leaf, leaf_whole[4:8])
     for leaf, leaf_again in zip(jax.tree_util.tree_leaves(first), jax.tree_util.tree_leaves(again)):
         np.testing.assert_array_equal(leaf, leaf_again)
     assert first["text"].tokens.shape == (8, TEXT_TOKENS, 384) and first["text"].token_mask.dtype == bool

@@ -17,6 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from step_timing import matmul_ceiling_gflops, read_bandwidth_gbs
+
 from t2lm_jax.configs import t2m as t2m_configs
 from t2lm_jax.models.text2code import Text2Code, init_text2code, step_mask, text2code_config
 from t2lm_jax.sampler import CodeSampler, SamplingConfig
@@ -63,7 +65,14 @@ def main():
                            max_code_len=49)  # MiniLM text, the paper VQ-VAE's K and C, 196 frames / 4
     params = init_text2code(cfg, jax.random.PRNGKey(0))
     greedy = SamplingConfig(method="greedy")
-    rows = []
+    ceiling, bandwidth = matmul_ceiling_gflops(), read_bandwidth_gbs()
+    # The matmuls of one sampling step at 32 sentences: [32, width] @ [width, 4 width] (the MLP's first layer).
+    step_ceiling = matmul_ceiling_gflops(32, cfg.width, 4 * cfg.width)
+    param_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree_util.tree_leaves(params))
+    print(f"matmul ceiling {ceiling:.1f} GFLOP/s, read bandwidth {bandwidth:.1f} GB/s, "
+          f"[32, {cfg.width}] @ [{cfg.width}, {4 * cfg.width}] matmul {step_ceiling:.1f} GFLOP/s, "
+          f"parameters {param_bytes / 1e6:.1f} MB", flush=True)
+    rows, work = [], []
     for batch in (1, 32):
         text_emb = jax.random.normal(jax.random.PRNGKey(batch), (batch, cfg.text_dim))
         lengths = np.full((batch,), STEPS, np.int32)
@@ -73,6 +82,16 @@ def main():
         full_first, full_best, full_codes = timed(
             lambda: full_recompute_greedy(cfg, params, text_emb, jnp.asarray(lengths), STEPS), full_repeats)
         agree = float(np.mean(np.asarray(scan_codes) == np.asarray(full_codes)))
+        # The sampler's useful work: one teacher-forced forward over the same steps (XLA's count; the KV cache
+        # makes each step compute exactly its row of it). Weights read: all of them at every step.
+        forward = jax.jit(lambda p, e, n, c: Text2Code(cfg).apply(p, e, n, c, deterministic=True))
+        cost = forward.lower(params, text_emb, jnp.asarray(lengths),
+                             jnp.zeros((batch, STEPS, cfg.num_books), jnp.int32)).compile().cost_analysis()
+        cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+        gflop = float(cost["flops"]) / 1e9
+        work.append((batch, gflop, gflop / scan_best, 100 * gflop / scan_best / ceiling,
+                     param_bytes * STEPS / scan_best / 1e9, 100 * param_bytes * STEPS / scan_best / 1e9 / bandwidth))
+        print(work[-1], flush=True)
         steps = batch * STEPS
         rows.append((batch, steps / scan_best, scan_best, scan_first, steps / full_best, full_best, full_first,
                      full_best / scan_best, agree))
@@ -96,6 +115,22 @@ def main():
     for b, sr, sb, sf, fr, fb, ff, speed, agree in rows:
         lines.append(f"| {b} | {sr:.0f} | {sb:.4f} | {sf:.2f} | {fr:.0f} | {fb:.4f} | {ff:.2f} | "
                      f"{speed:.1f}x | {agree:.3f} |")
+    lines += [
+        "",
+        f"Achieved rates of the scan+KV sampler in the same run: matmul ceiling {ceiling:.1f} GFLOP/s (best jitted "
+        f"float32 4096 x 4096 product), {step_ceiling:.1f} GFLOP/s for the step's own shape at 32 sentences "
+        f"([32, {cfg.width}] @ [{cfg.width}, {4 * cfg.width}]), read bandwidth {bandwidth:.1f} GB/s (best "
+        "jitted sum of 512 MB); "
+        f"parameters {param_bytes / 1e6:.1f} MB, read once per code step. Work = XLA's FLOP count of one "
+        "teacher-forced forward over the same steps.",
+        "",
+        "| sentences | GFLOP per call | GFLOP/s | % of matmul ceiling | % of the step-shape matmul | "
+        "weight reads GB/s | % of read bandwidth |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for b, gflop, rate, share, reads, read_share in work:
+        lines.append(f"| {b} | {gflop:.2f} | {rate:.1f} | {share:.0f}% | {100 * rate / step_ceiling:.0f}% | "
+                     f"{reads:.1f} | {read_share:.0f}% |")
     text = "\n".join(lines) + "\n"
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)

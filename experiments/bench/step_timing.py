@@ -24,3 +24,41 @@ def time_update(update, state, batch, steps: int):
         jax.block_until_ready(metrics)
         times.append(time.perf_counter() - start)
     return state, tflop, first, times
+
+
+def matmul_ceiling_gflops(m: int = 4096, k: int = 4096, n: int = 4096, repeats: int = 5) -> float:
+    """GFLOP/s of the best of `repeats` jitted float32 [m, k] @ [k, n] products (about 1 GFLOP of them per
+    timing): the default 4096-cube is the machine's practical ceiling for matmul-bound steps, measured in the
+    same run as them; a step's own shapes give the ceiling at those shapes."""
+    a = jax.random.normal(jax.random.PRNGKey(0), (m, k), jax.numpy.float32)
+    b = jax.random.normal(jax.random.PRNGKey(1), (k, n), jax.numpy.float32)
+    calls = max(1, int(1e9 // (2 * m * k * n)))
+
+    @jax.jit
+    def product(x, y):
+        def body(i, acc):  # x shifted by i: a product XLA cannot hoist out of the loop
+            return acc + (x + i.astype(jax.numpy.float32)) @ y
+        return jax.lax.fori_loop(0, calls, body, jax.numpy.zeros((m, n), jax.numpy.float32))
+
+    jax.block_until_ready(product(a, b))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(product(a, b))
+        best = min(best, time.perf_counter() - start)
+    return 2.0 * m * k * n * calls / best / 1e9
+
+
+def read_bandwidth_gbs(megabytes: int = 512, repeats: int = 5) -> float:
+    """GB/s of the best of `repeats` jitted sums over a float32 array of `megabytes` (read once each): the
+    ceiling for the memory-bound steps (batch-1 sampling reads every weight once per step)."""
+    count = megabytes * 2 ** 20 // 4
+    a = jax.numpy.ones((count,), jax.numpy.float32)
+    total = jax.jit(jax.numpy.sum)
+    jax.block_until_ready(total(a))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(total(a))
+        best = min(best, time.perf_counter() - start)
+    return count * 4 / best / 1e9

@@ -16,7 +16,7 @@ import argparse
 
 import jax
 import numpy as np
-from step_timing import time_update
+from step_timing import matmul_ceiling_gflops, time_update
 
 from t2lm_jax.train.config_files import load_config
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
@@ -39,9 +39,9 @@ def jax_step(config, batch_size: int, window: int, steps: int):
     return state, vqvae, mesh.size, tflop, first, times
 
 
-def torch_step_times(config, batch_size: int, window: int, steps: int) -> list[float]:
-    """Seconds of `steps` eager PyTorch train steps (after one untimed) of the same network in T2M-GPT's
-    layout with T2M-GPT's loss (see the module doc)."""
+def torch_step_times(config, batch_size: int, window: int, steps: int) -> tuple[list[float], float]:
+    """(seconds of `steps` eager PyTorch train steps (after one untimed) of the same network in T2M-GPT's
+    layout with T2M-GPT's loss (see the module doc), PyTorch's own float32 4096 x 4096 matmul GFLOP/s)."""
     import os
     import sys
     import time
@@ -83,12 +83,18 @@ def torch_step_times(config, batch_size: int, window: int, steps: int) -> list[f
             model.quantizer.codebook.copy_(model.quantizer.code_sum / model.quantizer.code_count[:, None].clamp(min=1e-5))
 
     step()
+    big = torch.randn(4096, 4096)
+    big @ big
+    start = time.perf_counter()
+    for _ in range(3):
+        big @ big
+    torch_ceiling = 3 * 2.0 * 4096 ** 3 / (time.perf_counter() - start) / 1e9
     times = []
     for _ in range(steps):
         start = time.perf_counter()
         step()
         times.append(time.perf_counter() - start)
-    return times
+    return times, torch_ceiling
 
 
 def main() -> None:
@@ -100,6 +106,7 @@ def main() -> None:
     parser.add_argument("--reference", action="store_true", help="also time the PyTorch reference step")
     args = parser.parse_args()
     config = load_config("vqvae", args.config)
+    ceiling = matmul_ceiling_gflops()
     state, vqvae, devices, tflop, compile_seconds, times = jax_step(config, args.batch, args.window, args.steps)
     encoder = count_parameters(state.params["encoder"])
     decoder = count_parameters(state.params["decoder"])
@@ -110,16 +117,23 @@ def main() -> None:
     print(f"batch {args.batch} x {args.window} frames: first step {compile_seconds:.2f} s; "
           f"step {np.mean(times):.3f} s mean of {args.steps} ({', '.join(f'{t:.3f}' for t in times)}); "
           f"XLA cost analysis: {tflop:.2f} TFLOP per step")
+    print(f"matmul ceiling (jitted float32 4096 x 4096): {ceiling:.1f} GFLOP/s; the step: "
+          f"{tflop * 1e3 / np.mean(times):.1f} GFLOP/s = {100 * tflop * 1e3 / np.mean(times) / ceiling:.0f}% of it")
     if args.reference:
         del state
         light = load_config("vqvae", args.config)
         light.loss.update(joints=0.0, velocity=0.0)
-        light_times = jax_step(light, args.batch, args.window, args.steps)[-1]
-        torch_times = torch_step_times(config, args.batch, args.window, args.steps)
+        light_tflop, light_times = jax_step(light, args.batch, args.window, args.steps)[3::2]
+        torch_times, torch_ceiling = torch_step_times(config, args.batch, args.window, args.steps)
         print(f"JAX, the reference's loss terms only: step {np.mean(light_times):.3f} s mean of {args.steps} "
               f"({', '.join(f'{t:.3f}' for t in light_times)})")
         print(f"PyTorch eager reference: step {np.mean(torch_times):.3f} s mean of {args.steps} "
-              f"({', '.join(f'{t:.3f}' for t in torch_times)})")
+              f"({', '.join(f'{t:.3f}' for t in torch_times)}); PyTorch's own 4096 x 4096 matmul "
+              f"{torch_ceiling:.1f} GFLOP/s")
+        rate = light_tflop * 1e3 / np.mean(torch_times)
+        print(f"at the reference's work ({light_tflop:.2f} TFLOP, XLA's count of the same loss terms): PyTorch "
+              f"{rate:.1f} GFLOP/s = {100 * rate / ceiling:.0f}% of the JAX matmul ceiling; a step 1.5x faster "
+              f"than it needs {1.5 * rate:.1f} GFLOP/s = {150 * rate / ceiling:.0f}% of that ceiling")
         print(f"PyTorch / JAX: {np.mean(torch_times) / np.mean(times):.2f} (full loss), "
               f"{np.mean(torch_times) / np.mean(light_times):.2f} (the reference's loss terms)")
 

@@ -142,6 +142,7 @@ def vqvae_batch(
     mirror_prob: float = 0.5,
     weighting: str = "uniform",
     return_info: bool = False,
+    rows: Optional[slice] = None,
 ) -> dict:
     """The VQ-VAE batch of step `step`: dict(motion [B, window, D] float32 normalised, mask [B, window]).
 
@@ -150,6 +151,9 @@ def vqvae_batch(
     `weighting`: "uniform" over motions, or "length" (proportional to the number of start frames).
     `return_info` adds motion_index, start (int), speed (float64) and mirrored (bool), each [B].
     The mask is all ones (every window is full); it is there for losses that take one.
+    `rows` (a slice of range(batch_size)): only those rows of that batch, each equal to the same row of the
+    whole batch (the draws are made for all rows; the windows are built for these only): what one process of
+    a multi-process run feeds.
     """
     window = source.window if window is None else int(window)
     if not 2 <= window <= source.window:
@@ -191,6 +195,10 @@ def vqvae_batch(
     last_start = np.floor((length - 1) - (window - 1) * speed + 1e-9).astype(np.int64)
     start = np.minimum((u_start * (last_start + 1)).astype(np.int64), last_start)
     mirrored = u_mirror < mirror_prob
+    if rows is not None:
+        motion_index, length, speed, start, mirrored = (
+            value[rows] for value in (motion_index, length, speed, start, mirrored))
+        batch_size = len(motion_index)
 
     # Source times [B, W] -> neighbouring frames and weights.
     times = start[:, None] + np.arange(window)[None, :] * speed[:, None]

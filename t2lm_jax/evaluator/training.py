@@ -82,6 +82,7 @@ from t2lm_jax.evaluator.word_vectors import WordVectorizer
 from t2lm_jax.files import staged_folder
 from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.train.loop import LoopConfig, run_training
+from t2lm_jax.train.distributed import local_rows
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import create_train_state, make_update_fn, optimizer_from_config
 
@@ -459,9 +460,11 @@ def _run_decomp(config, workdir: Path, cfg: EvaluatorConfig, train_set, val_set,
             count += len(part)
         return {key: value / count for key, value in totals.items()}
 
+    rows = local_rows(batch_sharding(mesh), decomp.batch_size)
+
     def batch_fn(step):
         batch = vqvae_batch(train_windows, seed, step, decomp.batch_size, window=window, speed_range=None,
-                            mirror_prob=0.0, weighting="length")
+                            mirror_prob=0.0, weighting="length", rows=rows)
         return {"motion": batch["motion"]}
 
     logger.info("evaluator phase 1 (movement autoencoder): %d train motions, %d validation windows of %d frames",
@@ -548,11 +551,16 @@ def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
     state, state_sharding = create_train_state(init_fn, optimizer, jax.random.PRNGKey(seed + 1), mesh)
     update = make_update_fn(make_matching_loss_fn(cfg, config.loss.margin, freeze), optimizer, mesh,
                             state_sharding, batch_sharding(mesh), learning_rate_fn=_schedule(config.optim))
+    rows = local_rows(batch_sharding(mesh), data.batch_size)
+
     def batch_fn(step: int) -> dict:
-        return matching_batch(train_set, vectorizer, seed, step, data.batch_size,
-                              max_motion_length=data.max_motion_length, shorten_prob=data.shorten_prob,
-                              unit_length=cfg.unit_length, max_text_len=cfg.max_text_len,
-                              exclude_same_text=bool(config.loss.exclude_same_text))
+        # This process's rows of the whole batch (negative_index counts in the whole batch); the batch is built
+        # whole since its negatives pair rows across it.
+        batch = matching_batch(train_set, vectorizer, seed, step, data.batch_size,
+                               max_motion_length=data.max_motion_length, shorten_prob=data.shorten_prob,
+                               unit_length=cfg.unit_length, max_text_len=cfg.max_text_len,
+                               exclude_same_text=bool(config.loss.exclude_same_text))
+        return {key: value[rows] for key, value in batch.items()}
 
     items = validation_items(val_set, vectorizer, seed, int(config.eval.max_items),
                              max_motion_length=data.max_motion_length, shorten_prob=data.shorten_prob,

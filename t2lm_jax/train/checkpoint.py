@@ -17,7 +17,7 @@ import orbax.checkpoint as ocp
 
 from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_json, write_text_atomic
-
+from t2lm_jax.train.distributed import is_primary, sync
 from t2lm_jax.train.state import abstract_state as _abstract_state
 
 logger = logging.getLogger("t2lm_jax.train")
@@ -75,7 +75,7 @@ class Checkpointer:
         return self.workdir / CONFIG_FILE
 
     def _write_config(self, replace: bool = False) -> None:
-        if self.config is None or (self.config_path.exists() and not replace):
+        if self.config is None or not is_primary() or (self.config_path.exists() and not replace):
             return
         write_text_atomic(self.config_path, config_to_json(self.config) + "\n")
 
@@ -108,9 +108,11 @@ class Checkpointer:
         self.manager.wait_until_finished()
         source = self.directory / str(int(step))
         target = self.workdir / UNREADABLE_SUBDIR / f"{int(step)}-{time.strftime('%Y%m%d-%H%M%S')}"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if source.exists():
-            os.replace(source, target)
+        if is_primary():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if source.exists():
+                os.replace(source, target)
+        sync(f"t2lm_set_aside_{int(step)}")
         self.manager.close()
         self.manager = ocp.CheckpointManager(self.directory, options=self._options)
         return target

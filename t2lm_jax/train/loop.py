@@ -11,6 +11,10 @@ What it guarantees (the workdir's side of it is `t2lm_jax.train.workdir`):
   * a NaN or Inf metric (loss, gradient norm, ...) raises `NonFiniteError` naming the step and the metric; a state
     with a non-finite metric is never saved, so the last good checkpoint stays the newest.
 Messages (restored, saved, stopped) go to the console (stderr) and to metrics.jsonl.
+
+Across processes (`t2lm_jax.train.distributed`) every process runs the loop and saves checkpoints together; the
+lock, config.json, metrics.jsonl, TensorBoard and the console are process 0's; a stop signal received by any
+process stops all of them after the same step.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from tqdm.auto import tqdm
 
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped, first_line
 from t2lm_jax.train.checkpoint import CHECKPOINT_SUBDIR, Checkpointer, read_saved_config
+from t2lm_jax.train.distributed import any_process, is_primary, sync
 from t2lm_jax.train.logging import MetricsWriter
 from t2lm_jax.train.workdir import WorkdirLock, config_differences, resume_config_changes
 
@@ -155,7 +160,7 @@ def _check_workdir(workdir: Path) -> bool:
     if workdir.is_dir():
         return False
     try:
-        workdir.mkdir(parents=True)
+        workdir.mkdir(parents=True, exist_ok=True)  # exist_ok: another process of the run may create it too
     except OSError as error:
         raise T2LMError(f"cannot create --workdir {workdir}: {error.strerror or error}") from None
     return True
@@ -184,28 +189,36 @@ def run_training(
     """
     loop = _loop_config(args)
     workdir = Path(os.fspath(loop.workdir)).absolute()
+    primary = is_primary()
     created = _check_workdir(workdir)
     writer = checkpointer = None
 
     def say(step: int, message: str) -> None:
         logger.info(message)
-        tqdm.write(f"[{workdir.name}] {message}", file=sys.stderr)
+        if primary:
+            tqdm.write(f"[{workdir.name}] {message}", file=sys.stderr)
         if writer is not None:
             writer.write_message(step, message)
 
     lock = WorkdirLock(workdir, announce=lambda message: say(0, message))
-    try:
-        lock.acquire()
-    except BaseException:
+    refused = None
+    if primary:
+        try:
+            lock.acquire()
+        except BaseException as error:  # noqa: BLE001 - re-raised below, after the other processes know
+            refused = error
+    if any_process(refused is not None):
         if created:
             with contextlib.suppress(OSError):
                 workdir.rmdir()
-        raise
+        if refused is not None:
+            raise refused
+        raise T2LMError(f"--workdir {workdir}: process 0 could not take the workdir's lock (see its message)")
     try:
         saved_config = _check_saved_config(workdir, config)
         checkpointer = Checkpointer(workdir, every=loop.checkpoint_every, keep=loop.keep, config=config,
                                     async_save=loop.async_checkpointing)
-        writer = MetricsWriter(workdir, tensorboard=loop.tensorboard)
+        writer = MetricsWriter(workdir, tensorboard=loop.tensorboard) if primary else _Unwritten()
         state = _restore_newest_readable(checkpointer, state, say)
         if saved_config is not None and config is not None:
             accepted = config_differences(saved_config, config)
@@ -224,7 +237,8 @@ def run_training(
             checkpointer.close()
         if writer is not None:
             writer.close()
-        lock.release()
+        if primary:
+            lock.release()
 
 
 def _restore_newest_readable(checkpointer: Checkpointer, state: Any, say) -> Any:
@@ -239,6 +253,7 @@ def _restore_newest_readable(checkpointer: Checkpointer, state: Any, say) -> Any
         except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
             missing = checkpointer.missing_part(latest)
             why = f"{missing} is missing" if missing is not None else first_line(error)
+            sync(f"t2lm_restore_failed_{latest}")  # every process has tried the step before it moves
             moved = checkpointer.set_aside(latest)
             say(latest, f"checkpoint step {latest} ({checkpointer.directory / str(latest)}) cannot be read "
                         f"({why}); moved it to {moved} "
@@ -269,8 +284,8 @@ def _train(loop: LoopConfig, state, update_fn, batch_fn, eval_fn, shard_fn, chec
             raise NonFiniteError(f"step {done}: {name} is {value} (not finite); stopped without saving that state; "
                                  f"{kept} in {checkpointer.directory}")
 
-    progress = tqdm(total=loop.total_steps, initial=start_step, desc="train", disable=not loop.progress,
-                    dynamic_ncols=True)
+    progress = tqdm(total=loop.total_steps, initial=start_step, desc="train",
+                    disable=not (loop.progress and is_primary()), dynamic_ncols=True)
     with _StopRequests() as stops:
         try:
             for step in range(start_step, loop.total_steps):
@@ -309,13 +324,14 @@ def _train(loop: LoopConfig, state, update_fn, batch_fn, eval_fn, shard_fn, chec
                 if checkpointer.due(done):
                     guard(done, metrics)
                     checkpointer.save(done, state)
-                if stops.signal_number is not None and done < loop.total_steps:
+                if any_process(stops.signal_number is not None) and done < loop.total_steps:
                     guard(done, metrics)
-                    raise _Stopped(stops.signal_number)
+                    raise _Stopped(stops.signal_number or signal.SIGTERM)
             if pending is not None:
                 guard(*pending)
         except (KeyboardInterrupt, _Stopped) as stop:
             number = stop.signal_number if isinstance(stop, _Stopped) else signal.SIGINT
+            number = number or signal.SIGTERM  # another process received it
             name = signal.Signals(number).name
             if _is_deleted(state):
                 say(step, f"{name}: interrupted inside an update, no consistent state to save; the newest "
@@ -336,6 +352,19 @@ def _train(loop: LoopConfig, state, update_fn, batch_fn, eval_fn, shard_fn, chec
     say(loop.total_steps, f"finished at step {loop.total_steps}; saved step {loop.total_steps} to "
                           f"{checkpointer.directory / str(loop.total_steps)}")
     return state
+
+
+class _Unwritten:
+    """The metrics writer of processes other than 0: they write nothing."""
+
+    def write_scalars(self, step: int, metrics, split: str = "train") -> dict:
+        return {}
+
+    def write_message(self, step: int, message: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
 
 class _Stopped(Exception):

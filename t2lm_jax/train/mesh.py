@@ -23,7 +23,7 @@ def make_mesh(num_devices: int | None = None, axis: str = DATA_AXIS) -> Mesh:
     if num_devices is None:
         num_devices = len(devices)
     if not 1 <= num_devices <= len(devices):
-        raise T2LMError(f"num_devices={num_devices}: this host has {len(devices)} device(s)")
+        raise T2LMError(f"num_devices={num_devices}: there are {len(devices)} device(s)")
     return Mesh(np.asarray(devices[:num_devices]), (axis,))
 
 
@@ -38,14 +38,26 @@ def batch_sharding(mesh: Mesh, axis: str = DATA_AXIS) -> NamedSharding:
 
 
 def shard_batch(batch: Any, mesh: Mesh, axis: str = DATA_AXIS) -> Any:
-    """Puts every leaf of a host batch on the mesh, leading axis split over ``axis``.
+    """Puts every leaf of a batch on the mesh, leading axis split over ``axis``.
 
-    Raises T2LMError when a leaf's leading size is not a multiple of the axis size.
+    In one process the leaves are the whole batch. When the mesh spans several processes each process passes
+    only its own rows (`t2lm_jax.train.distributed.local_rows`) and gets the global array
+    (`jax.make_array_from_process_local_data`). Raises T2LMError when a leaf's leading size is not a multiple
+    of the devices it is split over.
     """
     num_shards = mesh.shape[axis]
     sharding = batch_sharding(mesh, axis)
+    processes = len({device.process_index for device in mesh.devices.flat})
+    local_shards = num_shards // processes
 
     def put(path, leaf):
+        if processes > 1:
+            leaf = np.asarray(leaf)
+            if leaf.ndim == 0 or leaf.shape[0] % local_shards:
+                raise T2LMError(
+                    f"batch leaf {jax.tree_util.keystr(path)} has shape {tuple(leaf.shape)}: this process's rows "
+                    f"must be a multiple of its {local_shards} devices on mesh axis {axis!r}")
+            return jax.make_array_from_process_local_data(sharding, leaf)
         leaf = np.asarray(leaf) if not isinstance(leaf, jax.Array) else leaf
         if leaf.ndim == 0 or leaf.shape[0] % num_shards:
             raise T2LMError(

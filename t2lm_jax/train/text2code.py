@@ -51,6 +51,7 @@ from t2lm_jax.text.features import TextFeatures, text_features
 from t2lm_jax.text.select import load_text_backbone
 from t2lm_jax.train.checkpoint import read_checkpoint, read_run_config
 from t2lm_jax.train.loop import LoopConfig, run_training
+from t2lm_jax.train.distributed import local_rows
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import create_train_state, make_update_fn, optimizer_from_config
 from t2lm_jax.train.vqvae import build_vqvae, count_parameters
@@ -200,9 +201,10 @@ def make_validation_fn(cfg: Text2CodeConfig, code_set: CodeSet, max_items: int, 
     return eval_fn
 
 
-def _train_batch(code_set: CodeSet, seed: int, batch_size: int, step: int) -> dict:
+def _train_batch(code_set: CodeSet, seed: int, batch_size: int, step: int, rows: slice = slice(None)) -> dict:
+    """Rows `rows` of the batch of step `step` (all of them in one process): items drawn from (seed, step)."""
     rng = np.random.default_rng([seed, step])
-    return model_batch(code_set, rng.integers(0, len(code_set), size=batch_size))
+    return model_batch(code_set, rng.integers(0, len(code_set), size=batch_size)[rows])
 
 
 def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
@@ -241,7 +243,8 @@ def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
     loss_fn = make_loss_fn(cfg, config.corruption.prob, config.corruption.uniform)
     update = make_update_fn(loss_fn, optimizer, mesh, state_sharding, batch_sharding(mesh),
                             learning_rate_fn=schedule)
-    batch_fn = functools.partial(_train_batch, train_codes, config.seed, config.data.batch_size)
+    batch_fn = functools.partial(_train_batch, train_codes, config.seed, config.data.batch_size,
+                                 rows=local_rows(batch_sharding(mesh), config.data.batch_size))
     eval_fn = make_validation_fn(cfg, val_codes, config.data.val_items, chunk=config.data.batch_size)
     logger.info("text2code: %d parameters; %d train items (%d windows), %d validation items; %d devices",
                 count_parameters(state.params), len(train_codes), len(train_codes.lengths), len(val_codes),

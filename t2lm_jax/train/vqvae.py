@@ -31,6 +31,7 @@ from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
 from t2lm_jax.models.vqvae_loss import LOSS_KINDS, reconstruction_loss
 from t2lm_jax.train.loop import LoopConfig, run_training
+from t2lm_jax.train.distributed import local_rows
 from t2lm_jax.train.mesh import batch_sharding, make_mesh, shard_batch
 from t2lm_jax.train.state import create_train_state, make_update_fn, optimizer_from_config
 
@@ -190,7 +191,8 @@ def train_and_evaluate(config, workdir: str | Path) -> Any:
     speed_range = None if config.data.speed_min == config.data.speed_max == 1.0 else (
         config.data.speed_min, config.data.speed_max)
     batch_fn = functools.partial(_train_batch, train_windows, config.seed, config.data.batch_size, window,
-                                 speed_range, config.data.mirror_prob)
+                                 speed_range, config.data.mirror_prob,
+                                 rows=local_rows(batch_sharding(mesh), config.data.batch_size))
     eval_fn = make_validation_fn(vqvae, val_batch, train_set.mean, train_set.std, config,
                                  chunk=config.data.batch_size)
     logger.info("VQ-VAE: %d parameters; %d train motions, %d validation windows of %d frames; %d devices",
@@ -200,9 +202,10 @@ def train_and_evaluate(config, workdir: str | Path) -> Any:
                         shard_fn=lambda batch: shard_batch(batch, mesh))
 
 
-def _train_batch(windows, seed, batch_size, window, speed_range, mirror_prob, step: int) -> dict:
+def _train_batch(windows, seed, batch_size, window, speed_range, mirror_prob, step: int,
+                 rows: slice = slice(None)) -> dict:
     batch = vqvae_batch(windows, seed, step, batch_size, window=window, speed_range=speed_range,
-                        mirror_prob=mirror_prob)
+                        mirror_prob=mirror_prob, rows=rows)
     return {"motion": batch["motion"]}
 
 
