@@ -101,6 +101,12 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
                      "features.npy [T, 263|251], DATA/new_joints/ID.npy or DATA/new_joint_vecs/ID.npy (captioned "
                      "by DATA/texts/ID.txt), a `t2lm generate` output folder, or a .bvh file."),
     "fps": partial(flags.DEFINE_float, "fps", 20.0, "Frame rate of an .npy --input."),
+    "replace": partial(flags.DEFINE_integer, "replace", None, "edit: sentence K (from 1) re-sampled with --text "
+                       "and --length (each defaulting to its own)."),
+    "insert": partial(flags.DEFINE_integer, "insert", None, "edit: a new sentence (--text, --length) placed at "
+                      "position K (from 1; one past the last appends)."),
+    "delete": partial(flags.DEFINE_integer, "delete", None, "edit: sentence K (from 1) removed."),
+    "move": partial(flags.DEFINE_string, "move", None, "edit: K:J moves sentence K to position J (from 1)."),
     "t2mgpt_vq": partial(flags.DEFINE_string, "t2mgpt_vq", None, "A T2M-GPT VQ-VAE checkpoint (net_last.pth: "
                          "{'net': state_dict}) to import as a VQ-VAE run (needs torch)."),
     "evaluator": partial(flags.DEFINE_string, "evaluator", None, "Evaluator folder (from `t2lm train "
@@ -278,10 +284,93 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
             f" (asked {segment.requested_frames}, rounded to a multiple of {generator.model.frames_per_code})")
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames{rounding}  "
               f"{segment.text}")
-    files = ", ".join(["segments.json"] + [name for f in formats for name in FORMAT_FILES[f]])
+    files = ", ".join(["segments.json", "codes.npz"] + [name for f in formats for name in FORMAT_FILES[f]])
     print(f"{motion.num_frames} frames ({motion.num_frames / 20:.1f} s at 20 fps), method {motion.method}, "
           f"seed {motion.seed}: {files} in {folder} (model + sampling + decoding {generated - started:.1f} s, "
           f"writing {time.perf_counter() - generated:.1f} s)")
+
+
+def cmd_edit(flag_values: flags.FlagValues) -> None:
+    """Change one sentence of a generated motion and keep the rest.
+
+    --input=DIR: a `t2lm generate` (or `t2lm edit`) folder; one of --replace=K [--text=... --length=N],
+    --insert=K --text=... --length=N, --delete=K, --move=K:J (sentences numbered from 1, as generate prints
+    them); writes the edited motion to --out (--out=DIR --overwrite may be --input itself). Only the edited
+    sentence is sampled (--seed, default derived from the motion's seed) and only the frames whose decoder
+    receptive field reaches a changed code are decoded again; every other frame is copied. --model: the model
+    that made the motion (default the bundled demo model; checked against segments.json's fingerprint).
+    """
+    import time
+
+    from t2lm_jax.edit import MotionSession
+    from t2lm_jax.generate import Generator, read_outputs, write_outputs
+    from t2lm_jax.render.formats import check_formats
+
+    source = Path(_require(flag_values, "input"))
+    out = Path(_require(flag_values, "out"))
+    if out.resolve() != source.resolve():
+        out = check_output_folder(out, flag_values.overwrite, "--out")
+    elif not flag_values.overwrite:
+        raise T2LMError(f"--out={out} is --input: add --overwrite to replace it by the edited motion")
+    formats = check_formats(flag_values.formats)
+    operations = [name for name in ("replace", "insert", "delete", "move") if flag_values[name].present]
+    if len(operations) != 1:
+        raise T2LMError("give exactly one of --replace=K, --insert=K, --delete=K, --move=K:J"
+                        + (f" (got {', '.join('--' + name for name in operations)})" if operations else ""))
+    operation = operations[0]
+    texts, lengths = flag_values.text, flag_values.length
+    if operation in ("delete", "move") and (texts or lengths):
+        raise T2LMError(f"--{operation} takes no --text / --length")
+    if len(texts) > 1 or len(lengths) > 1:
+        raise T2LMError("an edit changes one sentence: give --text and --length at most once each")
+    if operation == "insert" and not (texts and lengths):
+        raise T2LMError("--insert needs the new sentence's --text and --length")
+    seed = flag_values.seed if flag_values["seed"].present else None
+    started = time.perf_counter()
+    generator = Generator.load(flag_values.model)
+    motion = read_outputs(source, generator)
+    if motion.model_fingerprint and generator.model.fingerprint and \
+            motion.model_fingerprint != generator.model.fingerprint:
+        raise T2LMError(f"{source / 'segments.json'} was made by another model (fingerprint "
+                        f"{motion.model_fingerprint[:12]}…, --model's {generator.model.fingerprint[:12]}…): edit it "
+                        f"with --model=the folder that generated it")
+    generator = Generator(generator.model, sampling=motion.sampling, method="concat")
+    session = MotionSession(generator, motion)
+    count = len(motion.segments)
+
+    def sentence(value, flag: str, allow_end: bool = False) -> int:
+        top = count + 1 if allow_end else count
+        if not 1 <= value <= top:
+            raise T2LMError(f"--{flag}={value}: the motion has {count} sentences (1..{top})")
+        return value - 1
+
+    if operation == "replace":
+        report = session.replace(sentence(flag_values.replace, "replace"), texts[0] if texts else None,
+                                 lengths[0] if lengths else None, seed=seed)
+    elif operation == "insert":
+        report = session.insert(sentence(flag_values.insert, "insert", True), texts[0], lengths[0], seed=seed)
+    elif operation == "delete":
+        report = session.delete(sentence(flag_values.delete, "delete"))
+    else:
+        first, colon, second = flag_values.move.partition(":")
+        if not (colon and first.strip().isdigit() and second.strip().isdigit()):
+            raise T2LMError(f"--move={flag_values.move!r}: expected K:J (sentence numbers from 1)")
+        report = session.move(sentence(int(first), "move"), sentence(int(second), "move"))
+    edited = session.motion
+    folder = write_outputs(edited, out, overwrite=flag_values.overwrite, formats=formats,
+                           extra={"edits": [*_previous_edits(source), report.describe()]})
+    for index, segment in enumerate(edited.segments, start=1):
+        print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames  {segment.text}")
+    print(report.describe())
+    print(f"{edited.num_frames} frames ({edited.num_frames / 20:.1f} s at 20 fps) in {folder} "
+          f"({time.perf_counter() - started:.1f} s)")
+
+
+def _previous_edits(folder: Path) -> list[str]:
+    from t2lm_jax.files import read_json
+
+    edits = read_json(folder / "segments.json", "segments file").get("edits", [])
+    return [str(edit) for edit in edits] if isinstance(edits, list) else []
 
 
 def cmd_render(flag_values: flags.FlagValues) -> None:
@@ -463,7 +552,8 @@ def cmd_evaluate(flag_values: flags.FlagValues) -> None:
 COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepare, "info": cmd_info,
                                                            "train": cmd_train, "export": cmd_export,
                                                            "import": cmd_import, "generate": cmd_generate,
-                                                           "render": cmd_render, "evaluate": cmd_evaluate}
+                                                           "edit": cmd_edit, "render": cmd_render,
+                                                           "evaluate": cmd_evaluate}
 COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror"),
     "info": ("data", "split", "min_motion_len"),
@@ -471,6 +561,8 @@ COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "export": ("workdir", "out", "overwrite"),
     "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
                  *SAMPLING_FLAGS, "formats"),
+    "edit": ("input", "out", "overwrite", "model", "replace", "insert", "delete", "move", "text", "length", "seed",
+             "formats"),
     "render": ("input", "out", "overwrite", "formats", "fps"),
     "import": ("t2mgpt_vq", "data", "out", "overwrite"),
     "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",

@@ -194,6 +194,27 @@ class MotionDecoder:
         normalized, segments = self.decode_normalized(code_segments, method, blend_frames)
         return self.denormalize(normalized), segments
 
+    def decode_span(self, codes, start: int, stop: int, bucket: int = 32) -> np.ndarray:
+        """Raw features [stop - start, D] of frames [start, stop) of the one-shot decode of codes [Tz, K] (what
+        `decode([codes])[0][start:stop]` gives, up to float rounding), computed from the codes those frames
+        can see only: code steps [start // l - r, ceil(stop / l) + r) clipped to the sequence (r =
+        `receptive_field`), decoded as one window padded to a multiple of `bucket` code steps (the padding
+        zeroed by the decoder's valid length, as the sequence's own end), so edits of any size share a few
+        compilations."""
+        codes = self._checked_codes(codes, "span decode")
+        frames_per_code, radius = self.frames_per_code, self.receptive_field
+        if not 0 <= start < stop <= len(codes) * frames_per_code:
+            raise T2LMError(f"span decode: frames [{start}, {stop}) must lie in [0, {len(codes) * frames_per_code})")
+        first = max(0, start // frames_per_code - radius)
+        last = min(len(codes), -(-stop // frames_per_code) + radius)
+        window = codes[first:last]
+        size = -(-len(window) // bucket) * bucket
+        padded = np.concatenate([window, np.zeros((size - len(window), self.num_books), np.int32)], axis=0)
+        features = _window_decode(self.config, self.params, self.codebooks, jnp.asarray(padded)[None],
+                                  jnp.asarray(len(window), jnp.int32))[0]
+        offset = first * frames_per_code
+        return self.denormalize(np.asarray(features[start - offset:stop - offset]))
+
     def window_codes(self, chunk_codes: int) -> int:
         """Window size W = chunk_codes + 2 r of `stream`, in code steps."""
         return int(chunk_codes) + 2 * self.receptive_field

@@ -67,7 +67,8 @@ class Segment:
 @dataclasses.dataclass(frozen=True)
 class GeneratedMotion:
     """features float32 [T, D] (HumanML3D features, de-normalised), joints float32 [T, J, 3] (metres, Y up),
-    codes int32 per sentence [Tz_i, K], segments, and how it was made (method, seed, sampling)."""
+    codes int32 per sentence [Tz_i, K], segments, and how it was made (method, seed, sampling, the model's
+    `T2LMModel.fingerprint`)."""
 
     features: np.ndarray
     joints: np.ndarray
@@ -76,6 +77,7 @@ class GeneratedMotion:
     method: str
     seed: int
     sampling: SamplingConfig
+    model_fingerprint: str = ""
 
     @property
     def num_frames(self) -> int:
@@ -269,7 +271,8 @@ class Generator:
         joints = np.asarray(features_to_joints(features, joints_num=self.model.joints_num), np.float32)
         segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n))
                     for prompt, (start, end), n in zip(prompts, spans, frames)]
-        return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling)
+        return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling,
+                               self.model.fingerprint)
 
     def sentence_features(self, prompts: Sequence[Prompt], rng: jax.Array, batch_size: int = 64) -> list[np.ndarray]:
         """Raw features [frames_i, D] of each sentence generated on its own (codes by `sentence_codes` in
@@ -277,12 +280,17 @@ class Generator:
         return [self.decode([codes], "concat")[0] for codes in self.sentence_codes(prompts, rng, batch_size)]
 
 
+CODES_FILE = "codes.npz"
+
+
 def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False,
-                  formats: Sequence[str] | None = None, fps: int = FPS) -> Path:
+                  formats: Sequence[str] | None = None, fps: int = FPS, extra: dict | None = None) -> Path:
     """Writes OUT/segments.json (text, start, end, requested and generated frames of each sentence; fps, method,
-    seed, sampling) and the motion in `formats` (`t2lm_jax.render.formats`: npy → joints.npy T×J×3 float32,
-    metres, Y up, and features.npy T×D; gif; mp4; bvh; html; default npy, gif, bvh, html). The folder appears
-    complete or not at all (written into a temporary sibling, then renamed)."""
+    seed, sampling, the model's fingerprint; `extra` entries), OUT/codes.npz (every sentence's codes: `codes`
+    int32 [sum Tz_i, K] and `lengths` [N], what `t2lm edit` re-decodes from) and the motion in `formats`
+    (`t2lm_jax.render.formats`: npy → joints.npy T×J×3 float32, metres, Y up, and features.npy T×D; gif; mp4;
+    bvh; html; default npy, gif, bvh, html). The folder appears complete or not at all (written into a
+    temporary sibling, then renamed)."""
     from t2lm_jax.render.formats import DEFAULT_FORMATS, check_formats, write_motion_files
 
     formats = check_formats(DEFAULT_FORMATS if formats is None else formats)
@@ -290,10 +298,56 @@ def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bo
     with staged_folder(out, overwrite, what="--out") as staging:
         summary = {
             "fps": fps, "frames": motion.num_frames, "method": motion.method, "seed": motion.seed,
-            "sampling": dataclasses.asdict(motion.sampling),
-            "segments": [dataclasses.asdict(segment) for segment in motion.segments],
+            "sampling": dataclasses.asdict(motion.sampling), "model_fingerprint": motion.model_fingerprint,
+            "segments": [dataclasses.asdict(segment) for segment in motion.segments], **(extra or {}),
         }
         (staging / "segments.json").write_text(json.dumps(summary, indent=2) + "\n")
+        np.savez(staging / CODES_FILE, codes=np.concatenate(motion.codes, axis=0).astype(np.int32),
+                 lengths=np.array([len(c) for c in motion.codes], np.int64))
         write_motion_files(staging, motion.joints, fps, [(s.text, s.start, s.end) for s in motion.segments],
                            formats, features=motion.features)
     return out
+
+
+def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None) -> GeneratedMotion:
+    """The GeneratedMotion of a folder `write_outputs` wrote (segments.json, codes.npz, features.npy). Without
+    features.npy (another --formats) the features are decoded again from the codes by `generator`'s decoder
+    (method concat); T2LMError naming the file for anything missing or inconsistent."""
+    from t2lm_jax.files import read_json
+
+    folder = Path(folder)
+    summary_path, codes_path = folder / "segments.json", folder / CODES_FILE
+    for path in (summary_path, codes_path):
+        if not path.is_file():
+            raise T2LMError(f"{folder}: {path.name} is missing (a folder written by `t2lm generate`?)")
+    summary = read_json(summary_path, "segments file")
+    try:
+        segments = [Segment(str(s["text"]), int(s["start"]), int(s["end"]), int(s["requested_frames"]),
+                            int(s["frames"])) for s in summary["segments"]]
+        sampling = SamplingConfig(**summary["sampling"])
+        method, seed = str(summary["method"]), int(summary["seed"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise T2LMError(f"{summary_path}: not a generate summary ({type(error).__name__}: {error})") from None
+    try:
+        with np.load(codes_path) as stored:
+            joined, lengths = np.asarray(stored["codes"], np.int32), np.asarray(stored["lengths"], np.int64)
+    except (OSError, ValueError, KeyError) as error:
+        raise T2LMError(f"{codes_path}: cannot be read ({error})") from None
+    if len(lengths) != len(segments) or int(lengths.sum()) != len(joined) or joined.ndim != 2:
+        raise T2LMError(f"{codes_path}: {len(lengths)} code sequences of {int(lengths.sum())} steps "
+                        f"({tuple(joined.shape)}) do not match the {len(segments)} sentences of {summary_path}")
+    codes = np.split(joined, np.cumsum(lengths)[:-1])
+    features_path = folder / "features.npy"
+    if features_path.is_file():
+        features = np.load(features_path).astype(np.float32, copy=False)
+    elif generator is not None:
+        features, _ = generator.model.decoder.decode(codes, "concat")
+    else:
+        raise T2LMError(f"{folder}: features.npy is missing (write --formats with npy, or pass a generator)")
+    frames = sum(segment.frames for segment in segments)
+    if features.shape[0] != frames:
+        raise T2LMError(f"{features_path}: {features.shape[0]} frames, the sentences of {summary_path} {frames}")
+    joints_num = (features.shape[1] + 1) // 12
+    joints = np.asarray(features_to_joints(features, joints_num=joints_num), np.float32)
+    return GeneratedMotion(features, joints, codes, segments, method, seed, sampling,
+                           str(summary.get("model_fingerprint", "")))

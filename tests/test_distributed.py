@@ -5,16 +5,13 @@ processes continues in 1; process 0 alone writes the logs; bad flags are one lin
 from __future__ import annotations
 
 import json
-import os
-import socket
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from t2lm_jax import cli
 from t2lm_jax.corpus.build import build_starter_corpus
+from t2lm_jax.train.distributed import launch_local
 
 REPO = Path(__file__).resolve().parents[1]
 RELATIVE = 1e-5  # the issue's bar; the runs differ only by the order of the cross-process sums
@@ -27,12 +24,6 @@ def corpus(tmp_path_factory):
     return root
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("localhost", 0))
-        return sock.getsockname()[1]
-
-
 def vqvae_args(corpus, workdir, steps: int) -> list[str]:
     return ["train", "--config=vqvae:tiny", f"--workdir={workdir}", f"--config.data.root={corpus}",
             "--config.data.batch_size=16", "--config.data.val_items=32", "--config.model.width=32",
@@ -41,26 +32,8 @@ def vqvae_args(corpus, workdir, steps: int) -> list[str]:
             "--config.train.checkpoint_every=6", "--config.train.progress=False"]
 
 
-def launch(args: list[str], processes: int, devices: int, timeout: float = 420) -> list[str]:
-    """Runs `t2lm ARGS` as `processes` processes of `devices` CPU devices each; returns their stderr."""
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu")
-    port = free_port()
-    extra = [[]] if processes == 1 else [
-        [f"--coordinator_address=localhost:{port}", f"--num_processes={processes}", f"--process_id={i}"]
-        for i in range(processes)]
-    running = [subprocess.Popen([sys.executable, "-m", "t2lm_jax.cli", *args, *flags], cwd=REPO, env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for flags in extra]
-    outputs = []
-    try:
-        for proc in running:
-            _, err = proc.communicate(timeout=timeout)
-            outputs.append(err)
-            assert proc.returncode == 0, err[-3000:]
-    finally:
-        for proc in running:
-            if proc.poll() is None:
-                proc.kill()
-    return outputs
+def launch(args: list[str], processes: int, devices: int) -> list[str]:
+    return launch_local(args, processes, devices, timeout=420, cwd=REPO)
 
 
 def eval_rows(workdir: Path) -> list[dict]:
@@ -107,3 +80,36 @@ def test_bad_process_flags_are_one_line(tmp_path, capsys, flags, message):
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
     assert not (tmp_path / "run").exists()
+
+
+def test_a_launchers_environment_starts_the_runtime_without_flags(monkeypatch):
+    from t2lm_jax.train import distributed
+
+    calls = []
+    monkeypatch.setattr(distributed.jax.distributed, "initialize", lambda *a, **k: calls.append((a, k)))
+    for variable in ("SLURM_NTASKS", "OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "TPU_WORKER_HOSTNAMES"):
+        monkeypatch.delenv(variable, raising=False)
+    assert distributed.detected_cluster() is None and distributed.initialize() == 1 and not calls
+    monkeypatch.setenv("SLURM_NTASKS", "1")  # a one-task Slurm job is one process
+    assert distributed.detected_cluster() is None
+    for variable, value, name in (("SLURM_NTASKS", "4", "Slurm"), ("OMPI_COMM_WORLD_SIZE", "2", "Open MPI"),
+                                  ("TPU_WORKER_HOSTNAMES", "w0,w1", "Cloud TPU slice")):
+        monkeypatch.delenv("SLURM_NTASKS", raising=False)
+        monkeypatch.setenv(variable, value)
+        assert distributed.detected_cluster() == name
+        distributed.initialize()
+        assert calls[-1] == ((), {})  # JAX reads the launcher's environment itself
+        monkeypatch.delenv(variable)
+    explicit = distributed.initialize("host0:1234", 2, 1)
+    assert calls[-1] == (("host0:1234", 2, 1), {}) and explicit == 1  # jax.process_count() of this test
+
+
+def test_local_rows_are_each_process_share_in_device_order():
+    import jax
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    from t2lm_jax.train.distributed import local_rows
+
+    mesh = Mesh(jax.devices(), ("data",))
+    assert local_rows(NamedSharding(mesh, PartitionSpec("data")), 8 * mesh.size) == slice(0, 8 * mesh.size)
+    assert local_rows(NamedSharding(mesh, PartitionSpec()), 6) == slice(0, 6)

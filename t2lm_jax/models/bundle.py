@@ -14,6 +14,7 @@ A folder is written into a temporary sibling and renamed into place, so a failed
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -48,7 +49,8 @@ class T2LMModel:
     description (configs, what model.json records) and its encoder weights (for reconstruction checks;
     generation does not need them). text_backbone: a `t2lm_jax.text.select` spec ("minilm", "clip:FOLDER").
     min_frames / max_frames: the window lengths the text-to-code model was trained on (multiples of l).
-    info: provenance (free-form JSON).
+    info: provenance (free-form JSON). fingerprint: the SHA-256 of the model folder's three files as
+    `load_model` read them ("" for a model built in memory): what an edited motion checks it is edited with.
     """
 
     vqvae: VQVAE
@@ -59,6 +61,7 @@ class T2LMModel:
     min_frames: int
     max_frames: int
     info: dict = dataclasses.field(default_factory=dict)
+    fingerprint: str = ""
 
     @classmethod
     def of(cls, vqvae: VQVAE, params, extra, mean, std, text2code: Text2CodeConfig, text2code_params,
@@ -220,4 +223,14 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
                      text_backbone=description.get("text_backbone", "minilm"),
                      min_frames=int(frames.get("min", vqvae.model.frames_per_code)),
                      max_frames=int(frames.get("max", text2code.max_code_len * vqvae.model.frames_per_code)),
-                     info=description.get("info", {}))
+                     info=description.get("info", {}), fingerprint=model_fingerprint(folder))
+
+
+def model_fingerprint(folder: str | os.PathLike) -> str:
+    """SHA-256 (hex) over a model folder's model.json and its two tensor files, in that order."""
+    digest = hashlib.sha256()
+    for name in (MODEL_FILE, VQVAE_FILE, TEXT2CODE_FILE):
+        with open(Path(folder) / name, "rb") as file:
+            for block in iter(lambda: file.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import jax
 import orbax.checkpoint as ocp
 
 from t2lm_jax.errors import T2LMError, first_line
@@ -189,12 +190,14 @@ def read_run_config(workdir: str | os.PathLike):
 
 def read_checkpoint(workdir: str | os.PathLike, step: int | None = None) -> tuple[int, dict]:
     """(step, tree) of a run's checkpoint (default: the newest) as saved: a dict with "step", "params",
-    "opt_state", "extra", "rng" holding host-loadable arrays; no abstract state needed (for inference and
-    export, where the optimizer is irrelevant)."""
+    "opt_state", "extra", "rng" holding arrays on this process's first device, whatever devices and processes
+    wrote it; no abstract state needed (for inference, export and the later stages' inputs, where the
+    optimizer is irrelevant)."""
     directory = Path(workdir).absolute() / CHECKPOINT_SUBDIR
     if not directory.is_dir():
         raise T2LMError(f"{directory}: no checkpoints (is {workdir} a training workdir?)")
-    manager = ocp.CheckpointManager(directory)
+    manager = ocp.CheckpointManager(directory, item_handlers=ocp.StandardCheckpointHandler())
+    local = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     try:
         steps = sorted(manager.all_steps())
         if not steps:
@@ -204,7 +207,11 @@ def read_checkpoint(workdir: str | os.PathLike, step: int | None = None) -> tupl
         candidates = [int(step)] if step is not None else steps[::-1]  # newest first; fall back when unreadable
         for index, candidate in enumerate(candidates):
             try:
-                tree = manager.restore(candidate, args=ocp.args.StandardRestore())
+                # The saved shapes on one local device: a checkpoint of another topology (more devices or
+                # processes) restores too.
+                target = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=local),
+                                      manager.item_metadata(candidate))
+                tree = manager.restore(candidate, args=ocp.args.StandardRestore(target))
             except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
                 first = first_line(error)
                 if index + 1 == len(candidates):

@@ -117,3 +117,44 @@ def sync(name: str) -> None:
         from jax.experimental import multihost_utils
 
         multihost_utils.sync_global_devices(name)
+
+
+def free_local_port() -> int:
+    """A TCP port on localhost that nothing listens on now (for a local coordinator)."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("localhost", 0))
+        return sock.getsockname()[1]
+
+
+def launch_local(args: list[str], processes: int, devices_per_process: int, timeout: float | None = None,
+                 cwd: str | os.PathLike | None = None) -> list[str]:
+    """Runs `t2lm ARGS` as `processes` processes on this machine, each with `devices_per_process` CPU devices,
+    connected through a coordinator on a free localhost port (one process: no coordinator); waits for all and
+    returns their stderr texts, process 0 first. T2LMError naming the process and the end of its stderr when
+    one fails. For trying multi-process runs (and testing them) without a cluster."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices_per_process}",
+               JAX_PLATFORMS="cpu")
+    port = free_local_port()
+    flags = [[]] if processes == 1 else [
+        [f"--coordinator_address=localhost:{port}", f"--num_processes={processes}", f"--process_id={index}"]
+        for index in range(processes)]
+    running = [subprocess.Popen([sys.executable, "-m", "t2lm_jax.cli", *args, *extra], cwd=cwd, env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for extra in flags]
+    errors = []
+    try:
+        for index, proc in enumerate(running):
+            _, err = proc.communicate(timeout=timeout)
+            errors.append(err)
+            if proc.returncode:
+                raise T2LMError(f"process {index} of {processes} exited with {proc.returncode}: "
+                                f"{err.strip()[-2000:]}")
+    finally:
+        for proc in running:
+            if proc.poll() is None:
+                proc.kill()
+    return errors

@@ -1,0 +1,210 @@
+"""Editing a long motion one sentence at a time: replace, insert, delete or move a sentence and keep the rest.
+
+    from t2lm_jax.edit import MotionSession
+    session = MotionSession(generator, motion)            # a GeneratedMotion of the concat method
+    report = session.replace(1, "a person jumps twice", 80)  # sentences are numbered from 0 here
+    session.motion                                        # the edited GeneratedMotion
+    report.spans, report.seconds                          # frames re-decoded
+
+What an edit computes: the edited sentence's codes only (sampled on their own by the model's sampler), then
+the frames whose decoder receptive field reaches a changed code, and nothing else. The concat decode is one
+decoder run over all sentences' codes; output frame f depends on the code steps
+`models.vqvae.decoder_code_dependency` gives (at most r = `decoder_receptive_field` steps each side, 22 at the
+paper size). After an edit every code of the new sequence either comes from the old one (`origin`) or is new.
+A new frame is *kept* when the codes it depends on are all old, consecutive in the old sequence with the same
+offset, and meet the sequence's ends (the decoder's zero padding) exactly where they did before: then its
+features are, as numbers, the old frame's (copied bit for bit from the old output, shifted by the offset).
+Every other frame is *re-decoded*: each maximal run of them is decoded from the codes it can see
+(`MotionDecoder.decode_span`), which equals a full decode of the edited sequence up to float rounding. The
+re-decoded runs are the minimal ones the receptive field implies.
+
+Joints are recomputed from the features of the whole motion (the root trajectory is integrated from the
+root's velocities, so everything after an edit that changes the root's path moves with it rigidly).
+
+Only the concat method is editable: the other methods' frames are not one decode of the codes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Sequence
+
+import jax
+import numpy as np
+
+from t2lm_jax.errors import T2LMError
+from t2lm_jax.generate import GeneratedMotion, Generator, Prompt, Segment, check_seed
+from t2lm_jax.models.vqvae import decoder_code_dependency
+from t2lm_jax.motion.representation import features_to_joints
+
+_EDIT_SEED_STREAM = 0x45D1  # fold_in stream of an edit's default sampling key
+
+
+@dataclasses.dataclass(frozen=True)
+class EditReport:
+    """What an edit did. operation: "replace 1", "insert 2", "delete 0", "move 3 to 1" (0-based). spans:
+    [(start, end)] frame ranges of the new motion that were re-decoded (every other frame was copied);
+    kept_frames / decoded_frames: their counts. seconds: sampling + decoding time."""
+
+    operation: str
+    spans: tuple[tuple[int, int], ...]
+    kept_frames: int
+    decoded_frames: int
+    seconds: float
+
+    def describe(self, fps: float = 20.0) -> str:
+        spans = ", ".join(f"{a}-{b} ({a / fps:.2f}-{b / fps:.2f} s)" for a, b in self.spans) or "none"
+        return (f"{self.operation}: re-decoded {self.decoded_frames} frames [{spans}], kept "
+                f"{self.kept_frames} frames as they were ({self.seconds:.2f} s)")
+
+
+def affected_frames(config, origin: np.ndarray, old_length: int) -> tuple[np.ndarray, np.ndarray]:
+    """(keep mask [l * N], source frame [l * N]) of a new code sequence of N steps whose code i is old code
+    `origin[i]` (or new where origin[i] < 0), the old sequence having `old_length` steps. A kept frame's
+    features equal those of old frame `source` (see the module docstring); source is -1 where not kept."""
+    frames_per_code = config.frames_per_code
+    origin = np.asarray(origin, np.int64)
+    length = len(origin)
+    index = np.arange(length)
+    valid = origin >= 0
+    shift = np.where(valid, origin - index, 0)
+    # Runs of consecutive steps taken from the old sequence with one offset: run[i] numbers them.
+    breaks = np.ones(length, bool)
+    breaks[1:] = ~valid[1:] | ~valid[:-1] | (shift[1:] != shift[:-1])
+    run = np.cumsum(breaks)
+    keep = np.zeros(length * frames_per_code, bool)
+    source = np.full(length * frames_per_code, -1, np.int64)
+    for phase in range(frames_per_code):
+        lo_offset, hi_offset = decoder_code_dependency(config, phase)
+        lo, hi = index + lo_offset, index + hi_offset
+        first, last = np.clip(lo, 0, length - 1), np.clip(hi, 0, length - 1)
+        same_run = valid[first] & (run[first] == run[last])
+        offset = shift[first]
+        # The window meets the sequence's ends where it did: clipped by as much before as after the edit.
+        start_ok = np.maximum(0, -lo) == np.maximum(0, -(lo + offset))
+        end_ok = np.maximum(0, hi - (length - 1)) == np.maximum(0, hi + offset - (old_length - 1))
+        kept = same_run & start_ok & end_ok
+        frames = index * frames_per_code + phase
+        keep[frames] = kept
+        source[frames] = np.where(kept, frames + offset * frames_per_code, -1)
+    return keep, source
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal [start, end) runs of True in a boolean array."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+
+
+class MotionSession:
+    """A long motion held as per-sentence codes, edited in place: `replace`, `insert`, `delete`, `move`
+    (sentence indices from 0). `motion` is the current GeneratedMotion; `history` the EditReports so far."""
+
+    def __init__(self, generator: Generator, motion: GeneratedMotion):
+        if motion.method != "concat":
+            raise T2LMError(f"only concat motions can be edited (this one was made by {motion.method!r}: its "
+                            f"frames are not one decode of its codes)")
+        if generator.method != "concat":
+            raise T2LMError(f"the generator decodes by {generator.method!r}; editing needs method='concat'")
+        if len(motion.codes) != len(motion.segments):
+            raise T2LMError(f"the motion has {len(motion.codes)} code sequences for {len(motion.segments)} "
+                            f"sentences")
+        self.generator = generator
+        self.motion = motion
+        self.history: list[EditReport] = []
+
+    # -- the edits
+
+    def replace(self, index: int, text: str | None = None, frames: int | None = None,
+                seed: int | None = None) -> EditReport:
+        """Sentence `index` re-sampled with `text` / `frames` (default: its own), the rest kept."""
+        index = self._index(index, "replace")
+        segment = self.motion.segments[index]
+        prompt = Prompt(segment.text if text is None else text,
+                        segment.requested_frames if frames is None else frames)
+        return self._edit(f"replace {index}", index, index + 1, [prompt], seed)
+
+    def insert(self, index: int, text: str, frames: int, seed: int | None = None) -> EditReport:
+        """A new sentence placed before sentence `index` (`index` = the count: at the end)."""
+        index = self._index(index, "insert", allow_end=True)
+        return self._edit(f"insert {index}", index, index, [Prompt(text, frames)], seed)
+
+    def delete(self, index: int) -> EditReport:
+        """Sentence `index` removed; the motion must keep at least one sentence."""
+        index = self._index(index, "delete")
+        if len(self.motion.segments) == 1:
+            raise T2LMError("delete: the motion has one sentence; it cannot become empty")
+        return self._edit(f"delete {index}", index, index + 1, [], None)
+
+    def move(self, source: int, destination: int) -> EditReport:
+        """Sentence `source` moved to position `destination` (its index once moved); nothing re-sampled."""
+        source = self._index(source, "move")
+        destination = self._index(destination, "move")
+        order = list(range(len(self.motion.segments)))
+        order.insert(destination, order.pop(source))
+        return self._rebuild(f"move {source} to {destination}", order, {}, time.perf_counter())
+
+    # -- the machinery
+
+    def _index(self, index, what: str, allow_end: bool = False) -> int:
+        count = len(self.motion.segments)
+        top = count if allow_end else count - 1
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index <= top:
+            raise T2LMError(f"{what}: sentence index must be an integer in 0..{top} (the motion has {count} "
+                            f"sentences), got {index!r}")
+        return int(index)
+
+    def _edit(self, operation: str, start: int, stop: int, prompts: Sequence[Prompt], seed) -> EditReport:
+        began = time.perf_counter()
+        fresh = {}
+        if prompts:
+            if seed is None:
+                key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(self.motion.seed),
+                                                            _EDIT_SEED_STREAM), len(self.history) + 1)
+            else:
+                key = jax.random.PRNGKey(check_seed(seed, "seed"))
+            codes = self.generator.sentence_codes(list(prompts), key)
+            fresh = {("new", i): (prompt, c) for i, (prompt, c) in enumerate(zip(prompts, codes))}
+        count = len(self.motion.segments)
+        order = list(range(start)) + [("new", i) for i in range(len(prompts))] + list(range(stop, count))
+        return self._rebuild(operation, order, fresh, began)
+
+    def _rebuild(self, operation: str, order: list, fresh: dict, began: float) -> EditReport:
+        """The motion whose sentences are `order` (old indices, or keys of `fresh` = (prompt, codes))."""
+        old = self.motion
+        decoder = self.generator.model.decoder
+        step = decoder.frames_per_code
+        old_starts = np.cumsum([0] + [len(c) for c in old.codes])
+        codes, origin, segments = [], [], []
+        frame = 0
+        for item in order:
+            if item in fresh:
+                prompt, sentence_codes = fresh[item]
+                requested, text = int(prompt.frames), prompt.text.strip()
+                origin.append(np.full(len(sentence_codes), -1))
+            else:
+                sentence_codes = old.codes[item]
+                requested, text = old.segments[item].requested_frames, old.segments[item].text
+                origin.append(old_starts[item] + np.arange(len(sentence_codes)))
+            codes.append(sentence_codes)
+            frames = len(sentence_codes) * step
+            segments.append(Segment(text, frame, frame + frames, requested, frames))
+            frame += frames
+        origin = np.concatenate(origin)
+        joined = np.concatenate(codes, axis=0)
+        keep, source = affected_frames(decoder.config, origin, int(old_starts[-1]))
+        features = np.empty((len(keep), old.features.shape[1]), np.float32)
+        features[keep] = old.features[source[keep]]
+        spans = _runs(~keep)
+        for start, end in spans:
+            features[start:end] = decoder.decode_span(joined, start, end)
+        joints = np.asarray(features_to_joints(features, joints_num=self.generator.model.joints_num), np.float32)
+        self.motion = GeneratedMotion(features, joints, codes, segments, old.method, old.seed, old.sampling)
+        decoded = int((~keep).sum())
+        report = EditReport(operation, tuple(spans), int(keep.sum()), decoded, time.perf_counter() - began)
+        self.history.append(report)
+        return report
+
+
+__all__: Sequence[str] = ("MotionSession", "EditReport", "affected_frames")

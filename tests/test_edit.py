@@ -1,0 +1,160 @@
+"""t2lm_jax.edit: replacing, inserting, deleting or moving a sentence re-samples that sentence only, copies every
+frame the change cannot reach bit for bit, and re-decodes exactly the others, which equal a full decode of the
+edited codes; `t2lm edit` does it on a generate folder."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from t2lm_jax import cli
+from t2lm_jax.edit import MotionSession
+from t2lm_jax.generate import Generator, Prompt, read_outputs, write_outputs
+from t2lm_jax.models.vqvae import decoder_code_dependency
+
+PROMPTS = [Prompt("a person raises both arms up high.", 60), Prompt("the person walks forward.", 100),
+           Prompt("a person does two deep squats.", 80), Prompt("a person waves with the right hand.", 64)]
+TOLERANCE = 1e-5  # the issue's bar for re-decoded frames against a full decode of the edited codes
+
+
+@pytest.fixture(scope="module")
+def generator():
+    return Generator.load()
+
+
+@pytest.fixture(scope="module")
+def motion(generator):
+    return generator.generate(PROMPTS, seed=0)
+
+
+def brute_force_kept(config, old_ids: list, new_ids: list) -> np.ndarray:
+    """Frames of the new sequence whose whole input window (codes, and the zero padding past the ends) is the
+    input window of some old frame of the same phase: written independently of `edit.affected_frames`."""
+    step = config.frames_per_code
+    kept = np.zeros(len(new_ids) * step, bool)
+
+    def window(ids, t, lo, hi):
+        return tuple(ids[j] if 0 <= j < len(ids) else None for j in range(t + lo, t + hi + 1))
+
+    for phase in range(step):
+        lo, hi = decoder_code_dependency(config, phase)
+        old_windows = {window(old_ids, u, lo, hi) for u in range(len(old_ids))}
+        for t in range(len(new_ids)):
+            kept[t * step + phase] = window(new_ids, t, lo, hi) in old_windows
+    return kept
+
+
+EDITS = {
+    "replace middle": (lambda s: s.replace(1, "a person jumps twice.", 80), [0, None, 2, 3]),
+    "replace first, same text": (lambda s: s.replace(0), [None, 1, 2, 3]),
+    "replace last, shorter": (lambda s: s.replace(3, frames=40), [0, 1, 2, None]),
+    "insert first": (lambda s: s.insert(0, "a person kicks.", 48), [None, 0, 1, 2, 3]),
+    "insert middle": (lambda s: s.insert(2, "a person kicks.", 48), [0, 1, None, 2, 3]),
+    "insert at the end": (lambda s: s.insert(4, "a person kicks.", 48), [0, 1, 2, 3, None]),
+    "delete first": (lambda s: s.delete(0), [1, 2, 3]),
+    "delete middle": (lambda s: s.delete(1), [0, 2, 3]),
+    "delete last": (lambda s: s.delete(3), [0, 1, 2]),
+    "move first to last": (lambda s: s.move(0, 3), [1, 2, 3, 0]),
+    "move last to first": (lambda s: s.move(3, 0), [3, 0, 1, 2]),
+    "move middle": (lambda s: s.move(1, 2), [0, 2, 1, 3]),
+}
+
+
+@pytest.mark.parametrize("name", list(EDITS))
+def test_an_edit_copies_what_it_cannot_reach_and_redecodes_the_rest_exactly(generator, motion, name):
+    edit, order = EDITS[name]
+    session = MotionSession(generator, motion)
+    report = edit(session)
+    edited = session.motion
+    config = generator.model.decoder.config
+    step = generator.model.frames_per_code
+
+    # Untouched sentences keep their codes; the segments tile the new motion.
+    assert len(edited.codes) == len(order)
+    for codes, item in zip(edited.codes, order):
+        if item is not None:
+            np.testing.assert_array_equal(codes, motion.codes[item])
+    assert edited.segments[0].start == 0 and edited.segments[-1].end == edited.num_frames
+    assert all(a.end == b.start for a, b in zip(edited.segments, edited.segments[1:]))
+    assert edited.num_frames == sum(len(c) for c in edited.codes) * step
+
+    # Inside the re-decoded spans: a full decode of the edited codes; everywhere within float rounding.
+    full, _ = generator.decode(edited.codes)
+    assert np.abs(full - edited.features).max() <= TOLERANCE
+
+    # The spans are exactly the frames no old frame had the same inputs for (brute force).
+    old_ids = [("old", i, t) for i, codes in enumerate(motion.codes) for t in range(len(codes))]
+    new_ids = []
+    for position, (item, codes) in enumerate(zip(order, edited.codes)):
+        new_ids.extend(("new", position, t) if item is None else ("old", item, t) for t in range(len(codes)))
+    kept = brute_force_kept(config, old_ids, new_ids)
+    redecoded = np.zeros(edited.num_frames, bool)
+    for start, end in report.spans:
+        redecoded[start:end] = True
+    np.testing.assert_array_equal(redecoded, ~kept)
+    assert report.decoded_frames == int(redecoded.sum()) and report.kept_frames == int(kept.sum())
+
+    # Outside them: the old frames, bit for bit, at the offset the edit moved them by.
+    old_start = {("old", i, t): sum(len(c) for c in motion.codes[:i]) + t
+                 for i, codes in enumerate(motion.codes) for t in range(len(codes))}
+    for frame in np.flatnonzero(kept):
+        source = old_start[new_ids[frame // step]] * step + frame % step
+        assert np.array_equal(edited.features[frame], motion.features[source]), frame
+
+
+def test_edits_compose_and_refuse_bad_requests(generator, motion):
+    session = MotionSession(generator, motion)
+    session.insert(1, "a person kicks.", 48)
+    session.delete(3)
+    session.move(0, 2)
+    assert [s.text for s in session.motion.segments] == [
+        "a person kicks.", "the person walks forward.", "a person raises both arms up high.",
+        "a person waves with the right hand."]
+    full, _ = generator.decode(session.motion.codes)
+    assert np.abs(full - session.motion.features).max() <= TOLERANCE
+    assert len(session.history) == 3
+    from t2lm_jax.errors import T2LMError
+
+    with pytest.raises(T2LMError, match=r"0\.\.3"):
+        session.replace(4)
+    with pytest.raises(T2LMError, match="outside the trained range"):
+        session.replace(0, frames=2000)
+    blended = generator.generate(PROMPTS[:2], seed=0)
+    with pytest.raises(T2LMError, match="only concat"):
+        MotionSession(generator, type(blended)(**{**blended.__dict__, "method": "blend"}))
+
+
+def test_the_edit_command_works_on_a_generate_folder(generator, motion, tmp_path, capsys):
+    folder = write_outputs(motion, tmp_path / "gen", formats=("npy",))
+    stored = read_outputs(folder)
+    for a, b in zip(stored.codes, motion.codes):
+        np.testing.assert_array_equal(a, b)
+    assert np.array_equal(stored.features, motion.features)
+    assert stored.model_fingerprint == generator.model.fingerprint != ""
+
+    argv = ["t2lm", "edit", f"--input={folder}", f"--out={tmp_path / 'edited'}", "--replace=2",
+            "--text=a person jumps twice.", "--length=80", "--formats=npy"]
+    assert cli.main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "2. frames   60- 140  80 frames  a person jumps twice." in printed and "re-decoded" in printed
+    edited = read_outputs(tmp_path / "edited")
+    session = MotionSession(generator, motion)
+    session.replace(1, "a person jumps twice.", 80)
+    np.testing.assert_array_equal(np.concatenate(edited.codes), np.concatenate(session.motion.codes))
+    assert np.array_equal(edited.features, session.motion.features)
+    summary = json.loads((tmp_path / "edited" / "segments.json").read_text())
+    assert summary["edits"] and summary["edits"][0].startswith("replace 1")
+
+    # In place, with --overwrite; bad requests are one line and write nothing.
+    assert cli.main(["t2lm", "edit", f"--input={tmp_path / 'edited'}", f"--out={tmp_path / 'edited'}",
+                     "--delete=1", "--overwrite", "--formats=npy"]) == 0
+    assert len(read_outputs(tmp_path / "edited").segments) == 3
+    for bad, message in ((["--delete=9"], "has 3 sentences"), (["--move=1-2"], "expected K:J"),
+                         (["--delete=1", "--move=1:2"], "exactly one of"), (["--insert=1"], "needs the new"),
+                         (["--delete=1", "--text=x"], "takes no --text")):
+        code = cli.main(["t2lm", "edit", f"--input={tmp_path / 'edited'}", f"--out={tmp_path / 'bad'}",
+                         "--formats=npy", *bad])
+        assert code == 2 and message in capsys.readouterr().err
+        assert not (tmp_path / "bad").exists()
