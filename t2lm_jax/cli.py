@@ -284,6 +284,7 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
             f" (asked {segment.requested_frames}, rounded to a multiple of {generator.model.frames_per_code})")
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames{rounding}  "
               f"{segment.text}")
+    _print_boundaries(motion.boundaries, generator.model.quality_reference)
     files = ", ".join(["segments.json", "codes.npz"] + [name for f in formats for name in FORMAT_FILES[f]])
     print(f"{motion.num_frames} frames ({motion.num_frames / 20:.1f} s at 20 fps), method {motion.method}, "
           f"seed {motion.seed}: {files} in {folder} (model + sampling + decoding {generated - started:.1f} s, "
@@ -362,8 +363,16 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
     for index, segment in enumerate(edited.segments, start=1):
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames  {segment.text}")
     print(report.describe())
+    _print_boundaries(edited.boundaries, generator.model.quality_reference)
     print(f"{edited.num_frames} frames ({edited.num_frames / 20:.1f} s at 20 fps) in {folder} "
           f"({time.perf_counter() - started:.1f} s)")
+
+
+def _print_boundaries(boundaries, reference) -> None:
+    from t2lm_jax.motion.quality import describe_boundary
+
+    for entry in boundaries:
+        print(describe_boundary(entry, reference))
 
 
 def _previous_edits(folder: Path) -> list[str]:

@@ -34,7 +34,7 @@ import jax
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.generate import GeneratedMotion, Generator, Prompt, Segment, check_seed
+from t2lm_jax.generate import GeneratedMotion, Generator, Prompt, Segment, check_seed, sentence_boundaries
 from t2lm_jax.models.vqvae import decoder_code_dependency
 from t2lm_jax.motion.representation import features_to_joints
 
@@ -200,7 +200,9 @@ class MotionSession:
         for start, end in spans:
             features[start:end] = decoder.decode_span(joined, start, end)
         joints = np.asarray(features_to_joints(features, joints_num=self.generator.model.joints_num), np.float32)
-        self.motion = GeneratedMotion(features, joints, codes, segments, old.method, old.seed, old.sampling)
+        model = self.generator.model
+        self.motion = GeneratedMotion(features, joints, codes, segments, old.method, old.seed, old.sampling,
+                                      model.fingerprint, sentence_boundaries(joints, segments, model))
         decoded = int((~keep).sum())
         report = EditReport(operation, tuple(spans), int(keep.sum()), decoded, time.perf_counter() - began)
         self.history.append(report)

@@ -68,7 +68,7 @@ class Segment:
 class GeneratedMotion:
     """features float32 [T, D] (HumanML3D features, de-normalised), joints float32 [T, J, 3] (metres, Y up),
     codes int32 per sentence [Tz_i, K], segments, and how it was made (method, seed, sampling, the model's
-    `T2LMModel.fingerprint`)."""
+    `T2LMModel.fingerprint`); boundaries: the quality of each transition (`sentence_boundaries`)."""
 
     features: np.ndarray
     joints: np.ndarray
@@ -78,6 +78,7 @@ class GeneratedMotion:
     seed: int
     sampling: SamplingConfig
     model_fingerprint: str = ""
+    boundaries: tuple = ()  # motion.quality.boundary_report of the sentence boundaries
 
     @property
     def num_frames(self) -> int:
@@ -272,7 +273,7 @@ class Generator:
         segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n))
                     for prompt, (start, end), n in zip(prompts, spans, frames)]
         return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling,
-                               self.model.fingerprint)
+                               self.model.fingerprint, sentence_boundaries(joints, segments, self.model))
 
     def sentence_features(self, prompts: Sequence[Prompt], rng: jax.Array, batch_size: int = 64) -> list[np.ndarray]:
         """Raw features [frames_i, D] of each sentence generated on its own (codes by `sentence_codes` in
@@ -283,10 +284,21 @@ class Generator:
 CODES_FILE = "codes.npz"
 
 
+def sentence_boundaries(joints: np.ndarray, segments: Sequence[Segment], model: T2LMModel) -> tuple:
+    """`motion.quality.boundary_report` at the start of every sentence but the first, against the model's
+    quality reference (no flags when it has none)."""
+    from t2lm_jax.motion.quality import boundary_report
+
+    if len(joints) < 8:
+        return ()
+    return tuple(boundary_report(joints, [segment.start for segment in segments[1:]], FPS,
+                                 model.quality_reference))
+
+
 def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False,
                   formats: Sequence[str] | None = None, fps: int = FPS, extra: dict | None = None) -> Path:
     """Writes OUT/segments.json (text, start, end, requested and generated frames of each sentence; fps, method,
-    seed, sampling, the model's fingerprint; `extra` entries), OUT/codes.npz (every sentence's codes: `codes`
+    seed, sampling, the model's fingerprint, the quality of every boundary; `extra` entries), OUT/codes.npz (every sentence's codes: `codes`
     int32 [sum Tz_i, K] and `lengths` [N], what `t2lm edit` re-decodes from) and the motion in `formats`
     (`t2lm_jax.render.formats`: npy → joints.npy T×J×3 float32, metres, Y up, and features.npy T×D; gif; mp4;
     bvh; html; default npy, gif, bvh, html). The folder appears complete or not at all (written into a
@@ -299,13 +311,14 @@ def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bo
         summary = {
             "fps": fps, "frames": motion.num_frames, "method": motion.method, "seed": motion.seed,
             "sampling": dataclasses.asdict(motion.sampling), "model_fingerprint": motion.model_fingerprint,
-            "segments": [dataclasses.asdict(segment) for segment in motion.segments], **(extra or {}),
+            "segments": [dataclasses.asdict(segment) for segment in motion.segments],
+            "boundaries": list(motion.boundaries), **(extra or {}),
         }
         (staging / "segments.json").write_text(json.dumps(summary, indent=2) + "\n")
         np.savez(staging / CODES_FILE, codes=np.concatenate(motion.codes, axis=0).astype(np.int32),
                  lengths=np.array([len(c) for c in motion.codes], np.int64))
         write_motion_files(staging, motion.joints, fps, [(s.text, s.start, s.end) for s in motion.segments],
-                           formats, features=motion.features)
+                           formats, features=motion.features, boundaries=motion.boundaries)
     return out
 
 
@@ -350,4 +363,4 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
     joints_num = (features.shape[1] + 1) // 12
     joints = np.asarray(features_to_joints(features, joints_num=joints_num), np.float32)
     return GeneratedMotion(features, joints, codes, segments, method, seed, sampling,
-                           str(summary.get("model_fingerprint", "")))
+                           str(summary.get("model_fingerprint", "")), tuple(summary.get("boundaries", ())))

@@ -27,7 +27,7 @@ def readme_main_command() -> list[str]:
 
 def test_the_demo_model_is_small_and_complete():
     files = {path.name: path.stat().st_size for path in DEMO_MODEL_DIR.iterdir() if path.name != MANIFEST}
-    assert set(files) == {"model.json", "vqvae.safetensors", "text2code.safetensors"}
+    assert set(files) == {"model.json", "vqvae.safetensors", "text2code.safetensors", "quality_reference.json"}
     assert sum(files.values()) < 40 * 2**20, files
     model = load_demo_model()
     assert model.text_backbone == "minilm" and model.frames_per_code == 4
@@ -47,8 +47,8 @@ def test_readme_main_command_writes_a_motion_that_follows_its_sentences(tmp_path
     assert cli.main(argv) == 0
     capsys.readouterr()
     out = tmp_path / "demo"
-    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.bvh",
-                                                     "motion.gif", "motion.html", "segments.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "codes.npz", "features.npy", "joints.npy",
+                                                     "motion.bvh", "motion.gif", "motion.html", "segments.json"]
     joints = np.load(out / "joints.npy")
     features = np.load(out / "features.npy")
     summary = json.loads((out / "segments.json").read_text())

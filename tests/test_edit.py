@@ -146,6 +146,11 @@ def test_the_edit_command_works_on_a_generate_folder(generator, motion, tmp_path
     assert np.array_equal(edited.features, session.motion.features)
     summary = json.loads((tmp_path / "edited" / "segments.json").read_text())
     assert summary["edits"] and summary["edits"][0].startswith("replace 1")
+    # The quality of every boundary, against the bundled model's training data, in the file and the console.
+    assert generator.model.quality_reference is not None
+    assert [entry["frame"] for entry in summary["boundaries"]] == [60, 140, 220]
+    assert all(isinstance(entry["flags"], list) and entry["peak_jerk"] > 0 for entry in summary["boundaries"])
+    assert printed.count("boundary at frame") == 3
 
     # In place, with --overwrite; bad requests are one line and write nothing.
     assert cli.main(["t2lm", "edit", f"--input={tmp_path / 'edited'}", f"--out={tmp_path / 'edited'}",

@@ -39,8 +39,8 @@ def test_check_formats_orders_and_refuses():
 
 def test_generate_writes_every_format(generated):
     names = sorted(p.name for p in generated.iterdir())
-    assert names == [MANIFEST, "features.npy", "joints.npy", "motion.bvh", "motion.gif", "motion.html",
-                     "motion.mp4", "segments.json"]
+    assert names == [MANIFEST, "codes.npz", "features.npy", "joints.npy", "motion.bvh", "motion.gif",
+                     "motion.html", "motion.mp4", "segments.json"]
     joints = np.load(generated / "joints.npy")
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
     reader = imageio_ffmpeg.read_frames(str(generated / "motion.mp4"))

@@ -198,3 +198,40 @@ def test_errors_name_the_problem():
         quality.foot_skating_speed(joints, fps=0)
     with pytest.raises(T2LMError, match="skeleton 't2m' has 22"):
         quality.floor_height(joints[:, :21], skeleton=T2M_SKELETON)
+
+
+def test_jerk_per_frame_is_the_third_difference_l1_max_over_joints():
+    rng = np.random.default_rng(7)
+    joints = rng.normal(size=(2, 12, 22, 3))
+    expected = np.zeros((2, 9))
+    for b in range(2):
+        for t in range(9):
+            third = joints[b, t + 3] - 3 * joints[b, t + 2] + 3 * joints[b, t + 1] - joints[b, t]
+            expected[b, t] = max(np.abs(third[j]).sum() for j in range(22))
+    np.testing.assert_allclose(quality.jerk_per_frame(joints), expected, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(quality.jerk_per_frame(jnp.asarray(joints, jnp.float32))), expected,
+                               rtol=1e-5, atol=1e-5)
+
+
+def test_boundary_measures_report_a_root_speed_jump_and_flag_what_the_data_never_does():
+    # The rest pose sliding along +x at 1 m/s, then at 3 m/s from frame 40 on; feet lifted 5 cm.
+    t = np.arange(200)
+    x = np.where(t < 40, t / 20.0, 2.0 + (t - 40) * 3 / 20.0)
+    pose = np.zeros((22, 3))
+    pose[:, 1] = np.linspace(0.05, 1.7, 22)
+    joints = pose[None] + np.stack([x, 0 * t, 0 * t], -1)[:, None, :]
+    measures = quality.boundary_measures(joints, 40)
+    assert abs(measures["root_speed_jump"] - 2.0) < 1e-9
+    assert measures["penetration"] == 0.0 and measures["foot_skating"] == 0.0  # no foot is still: no contact
+    # Third difference at the kink: (3 - 1) m/s / 20 fps on every joint along x.
+    assert abs(measures["peak_jerk"] - 0.1) < 1e-9
+    noise = np.random.default_rng(0)  # training data: steady 1 m/s walks with 0.5 mm of jitter
+    steady = [pose[None] + np.stack([t / 20.0, 0 * t, 0 * t], -1)[:, None, :]
+              + noise.normal(scale=5e-4, size=(200, 22, 3)) for _ in range(3)]
+    reference = quality.reference_levels(steady, per_motion=2)
+    assert reference["windows"] == 6 and reference["root_speed_jump"]["p99"] < 0.1
+    assert 0.001 < reference["peak_jerk"]["p99"] < 0.05
+    report = quality.boundary_report(joints, [40, 150], reference=reference)  # 150: 60 frames of steady 3 m/s
+    assert report[0]["flags"] == ["peak_jerk", "root_speed_jump"] and report[1]["flags"] == []
+    assert "OUTSIDE the training data: peak_jerk, root_speed_jump" in quality.describe_boundary(report[0], reference)
+    assert quality.boundary_report(joints, [40])[0]["flags"] == []  # no reference, no verdict

@@ -166,6 +166,11 @@ def test_export_round_trips_the_checkpoint_arrays(runs, model_dir):
     assert model.sampler.config.max_code_len == MAX_FRAMES // 4
     assert model.sampler.config.text_tokens == TEXT_TOKENS and model.sampler.config.token_width == 384
     assert model.min_frames == 40 and model.max_frames == MAX_FRAMES
+    # The training data's transition levels come with the model (what generated boundaries are flagged by).
+    reference = model.quality_reference
+    assert reference["split"] == "train" and reference["windows"] > 0
+    assert all(reference[name]["median"] <= reference[name]["p99"] for name in
+               ("peak_jerk", "foot_skating", "penetration", "root_speed_jump"))
     with pytest.raises(T2LMError, match="exists and is not empty"):
         stage.export_model(runs["t2m"], model_dir)
 
@@ -193,8 +198,8 @@ def test_generate_is_deterministic_and_lays_out_the_segments(runs, model_dir, tm
         assert result.num_frames == expected and result.segments[-1].end == expected
     assert greedy.num_frames == 104
     out = write_outputs(motion, tmp_path / "out")
-    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "features.npy", "joints.npy", "motion.bvh",
-                                                     "motion.gif", "motion.html", "segments.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "codes.npz", "features.npy", "joints.npy",
+                                                     "motion.bvh", "motion.gif", "motion.html", "segments.json"]
     np.testing.assert_array_equal(np.load(out / "joints.npy"), motion.joints)
     summary = json.loads((out / "segments.json").read_text())
     assert summary["frames"] == 104 and summary["segments"][1]["text"] == "a person jumps forward"

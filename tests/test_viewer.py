@@ -89,3 +89,16 @@ def test_viewer_plays_in_headless_chromium(tmp_path):
     assert pixels[0] > 2000 and pixels[1] >= 4, pixels
     assert still == paused_at and seeked == 60 and seeked_caption == "then waves both hands"
     assert len(shot) > 10_000
+
+
+def test_flagged_boundaries_are_marked_on_the_scrub_bar():
+    from t2lm_jax.render.viewer import viewer_html
+
+    joints = np.zeros((40, 22, 3))
+    joints[:, :, 1] = np.linspace(0, 1.7, 22)
+    page = viewer_html(joints, 20.0, [("one", 0, 20), ("two", 20, 40)],
+                       boundaries=[{"frame": 20, "flags": ["peak_jerk", "root_speed_jump"]},
+                                   {"frame": 30, "flags": []}])
+    data = json.loads(page.split('<script type="application/json" id="motion">')[1].split("</script>")[0])
+    assert data["flagged"] == [{"frame": 20, "text": "transition at 1.00 s outside the training data: "
+                                                     "peak_jerk, root_speed_jump"}]

@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.motion.quality import jerk_per_frame
 
 ArrayLike = Union[np.ndarray, jax.Array]
 RandomSource = Union[np.random.Generator, np.random.RandomState]
@@ -608,9 +609,7 @@ def window_embeddings_metrics(
 @jax.jit
 def _jerk_frames(joints: jax.Array, valid_frames: jax.Array) -> jax.Array:
     chex.assert_rank(joints, 4)
-    third = jnp.diff(joints, n=3, axis=1)  # [B, T-3, J, 3], x[t+3] - 3x[t+2] + 3x[t+1] - x[t]
-    per_joint = jnp.sum(jnp.abs(third), axis=-1)  # L1 over xyz
-    per_frame = jnp.max(per_joint, axis=-1)  # max over joints
+    per_frame = jerk_per_frame(joints)  # [B, T-3]: max over joints of the L1 third difference
     frame = jnp.arange(per_frame.shape[1])[None, :]
     return jnp.where(frame < valid_frames[:, None], per_frame, 0.0)
 

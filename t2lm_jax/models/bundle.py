@@ -38,6 +38,7 @@ BUNDLE_FORMAT = "t2lm_jax.model/1"
 MODEL_FILE = "model.json"
 VQVAE_FILE = "vqvae.safetensors"
 TEXT2CODE_FILE = "text2code.safetensors"
+QUALITY_FILE = "quality_reference.json"  # optional: the training data's transition-quality levels
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -51,6 +52,8 @@ class T2LMModel:
     min_frames / max_frames: the window lengths the text-to-code model was trained on (multiples of l).
     info: provenance (free-form JSON). fingerprint: the SHA-256 of the model folder's three files as
     `load_model` read them ("" for a model built in memory): what an edited motion checks it is edited with.
+    quality_reference: `motion.quality.reference_levels` of the training data (QUALITY_FILE, optional): what
+    every generated transition is compared with.
     """
 
     vqvae: VQVAE
@@ -62,6 +65,7 @@ class T2LMModel:
     max_frames: int
     info: dict = dataclasses.field(default_factory=dict)
     fingerprint: str = ""
+    quality_reference: dict | None = None
 
     @classmethod
     def of(cls, vqvae: VQVAE, params, extra, mean, std, text2code: Text2CodeConfig, text2code_params,
@@ -175,6 +179,8 @@ def save_model(model: T2LMModel, folder: str | os.PathLike, overwrite: bool = Fa
         save_file(vqvae_arrays, str(staging / VQVAE_FILE))
         save_file(_flatten(model.sampler.params, "params"), str(staging / TEXT2CODE_FILE))
         (staging / MODEL_FILE).write_text(json.dumps(description, indent=2, sort_keys=True) + "\n")
+        if model.quality_reference is not None:
+            (staging / QUALITY_FILE).write_text(json.dumps(model.quality_reference, indent=2) + "\n")
     return folder
 
 
@@ -223,7 +229,23 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
                      text_backbone=description.get("text_backbone", "minilm"),
                      min_frames=int(frames.get("min", vqvae.model.frames_per_code)),
                      max_frames=int(frames.get("max", text2code.max_code_len * vqvae.model.frames_per_code)),
-                     info=description.get("info", {}), fingerprint=model_fingerprint(folder))
+                     info=description.get("info", {}), fingerprint=model_fingerprint(folder),
+                     quality_reference=read_quality_reference(folder))
+
+
+def read_quality_reference(folder: str | os.PathLike) -> dict | None:
+    """The QUALITY_FILE of a model folder (`motion.quality.reference_levels`), or None without one."""
+    from t2lm_jax.motion.quality import BOUNDARY_MEASURES
+
+    path = Path(folder) / QUALITY_FILE
+    if not path.is_file():
+        return None
+    reference = read_json(path, "quality reference")
+    missing = [name for name in BOUNDARY_MEASURES if not isinstance(reference.get(name), dict)
+               or not isinstance(reference[name].get("p99"), (int, float))]
+    if missing:
+        raise T2LMError(f"{path}: no p99 level for {', '.join(missing)}")
+    return reference
 
 
 def model_fingerprint(folder: str | os.PathLike) -> str:

@@ -12,6 +12,11 @@ with numpy, giving numpy values (no compilation per clip length). Batched over l
 - `ground_penetration`: deepest point below the floor and the fraction of frames with a joint below
   the floor by more than a tolerance.
 - `floor_height`: HumanML3D's floor estimate (lowest y over all joints and frames).
+- `jerk_per_frame`: FlowMDM's jerk (third difference of positions, L1 over xyz, max over joints) per frame.
+- `boundary_measures` / `reference_levels` / `boundary_report`: the transition between two sentences of a
+  long motion measured over the window around it (peak jerk, foot skating, ground penetration, root speed
+  jump), against the levels of the same measures on the training data's motions (`quality_reference.json`
+  of a model folder), flagging what lies beyond them.
 
 HumanML3D applies its contact rule to the retargeted, floor-aligned positions (`canonical_joints`);
 here it applies to the joints as given.
@@ -169,7 +174,119 @@ def floor_height(joints, skeleton: Skeleton | None = None) -> ArrayLike:
     return _xp(joints).min(joints[..., 1], axis=(-2, -1))
 
 
+def jerk_per_frame(joints) -> ArrayLike:
+    """Jerk [..., T-3] of joints [..., T, J, 3]: max over joints of sum over xyz |x[t+3] - 3x[t+2] + 3x[t+1] -
+    x[t]| (metres per frame^3; FlowMDM's `calculate_jerk`, whose HumanML3D level is 0.0330)."""
+    xp = _xp(joints)
+    joints = joints if xp is jnp else np.asarray(joints, np.float64)
+    if joints.ndim < 3 or joints.shape[-1] != 3 or joints.shape[-3] < 4:
+        raise T2LMError(f"jerk_per_frame: joints must be [..., T >= 4, J, 3], got shape {tuple(joints.shape)}")
+    third = joints[..., 3:, :, :] - 3 * joints[..., 2:-1, :, :] + 3 * joints[..., 1:-2, :, :] - joints[..., :-3, :, :]
+    return xp.max(xp.sum(xp.abs(third), axis=-1), axis=-1)
+
+
+TRANSITION_WINDOW = 60  # frames around a boundary (FlowMDM's transition window at 20 fps)
+SPEED_FRAMES = 10  # frames each side whose mean root speed the jump compares
+BOUNDARY_MEASURES = ("peak_jerk", "foot_skating", "penetration", "root_speed_jump")
+
+
+def boundary_measures(joints, frame: int, fps: float = 20.0, window: int = TRANSITION_WINDOW) -> dict:
+    """The measures of the `window` frames centred on `frame` (clipped to the motion) of joints [T, J, 3]:
+    peak_jerk (max `jerk_per_frame`), foot_skating (m/s, `foot_skating_speed` mean; 0 without contact),
+    penetration (m below y = 0, `ground_penetration` max depth) and root_speed_jump (m/s: the mean horizontal
+    root speed over the SPEED_FRAMES steps after `frame` minus that over the steps before it, absolute)."""
+    joints = np.asarray(joints, np.float64)
+    if joints.ndim != 3 or joints.shape[0] < 8:
+        raise T2LMError(f"boundary_measures: joints must be [T >= 8, J, 3], got {joints.shape}")
+    first = max(0, int(frame) - window // 2)
+    last = min(len(joints), first + window)
+    first = max(0, last - window)
+    part = joints[first:last]
+    skating = float(foot_skating_speed(part, fps=fps).mean)
+    root = joints[:, 0, [0, 2]]
+    speed = np.linalg.norm(np.diff(root, axis=0), axis=-1) * fps  # step t: frames t -> t+1
+    before = speed[max(0, frame - SPEED_FRAMES):frame]
+    after = speed[frame:frame + SPEED_FRAMES]
+    jump = abs(float(after.mean()) - float(before.mean())) if len(before) and len(after) else 0.0
+    return {"peak_jerk": float(np.max(jerk_per_frame(part))),
+            "foot_skating": 0.0 if np.isnan(skating) else skating,
+            "penetration": float(ground_penetration(part).max_depth),
+            "root_speed_jump": jump}
+
+
+def reference_levels(motions: Sequence, fps: float = 20.0, per_motion: int = 4, seed: int = 0,
+                     window: int = TRANSITION_WINDOW) -> dict:
+    """{measure: {"median", "p99"}} of `boundary_measures` at up to `per_motion` random frames of each motion
+    (joints [T, J, 3], metres; those shorter than `window` are skipped), plus "windows" counted: the range a
+    transition of a model trained on these motions is compared with."""
+    rng = np.random.default_rng(seed)
+    values = {name: [] for name in BOUNDARY_MEASURES}
+    for joints in motions:
+        joints = np.asarray(joints)
+        if len(joints) < window:
+            continue
+        for frame in rng.integers(window // 2, len(joints) - window // 2 + 1, size=per_motion):
+            for name, value in boundary_measures(joints, int(frame), fps, window).items():
+                values[name].append(value)
+    count = len(values["peak_jerk"])
+    if not count:
+        raise T2LMError(f"reference_levels: no motion has {window} frames")
+    levels = {name: {"median": float(np.median(v)), "p99": float(np.percentile(v, 99))} for name, v in values.items()}
+    return {"windows": count, "window_frames": window, **levels}
+
+
+def dataset_reference_levels(root, split: str = "train", max_motions: int = 2000, seed: int = 0) -> dict:
+    """`reference_levels` of up to `max_motions` motions (drawn with `seed`) of a HumanML3D-layout folder's
+    split, their joints recovered from the features (new_joint_vecs) as generated motions' are."""
+    from t2lm_jax.data.humanml3d import HumanML3DDataset
+    from t2lm_jax.motion.representation import features_to_joints
+
+    dataset = HumanML3DDataset(root, split=split, normalize=False)
+    names = sorted(dataset.motions)
+    rng = np.random.default_rng(seed)
+    if len(names) > max_motions:
+        names = [names[i] for i in sorted(rng.choice(len(names), max_motions, replace=False))]
+    joints_num = (dataset.feature_dim + 1) // 12
+    motions = [np.asarray(features_to_joints(dataset.motions[name], joints_num=joints_num)) for name in names]
+    return dict(reference_levels(motions, seed=seed), data_root=str(root), split=split, motions=len(motions))
+
+
+def flag_level(reference: dict, name: str) -> float:
+    """The value of measure `name` beyond which a boundary is flagged: the reference's 99th percentile (for
+    penetration at least PENETRATION_TOLERANCE)."""
+    level = float(reference[name]["p99"])
+    return max(level, PENETRATION_TOLERANCE) if name == "penetration" else level
+
+
+def boundary_report(joints, boundaries: Sequence[int], fps: float = 20.0, reference: dict | None = None) -> list[dict]:
+    """One entry per boundary frame: {"frame", "seconds", measures..., "flags"}: the measures above the
+    reference's 99th percentile (`reference_levels`; none without a reference), penetration only beyond
+    PENETRATION_TOLERANCE too (floor-aligned data has none at all)."""
+    report = []
+    for frame in boundaries:
+        measures = boundary_measures(joints, int(frame), fps)
+        flags = [] if reference is None else [
+            name for name in BOUNDARY_MEASURES if measures[name] > flag_level(reference, name)]
+        report.append({"frame": int(frame), "seconds": round(int(frame) / fps, 3), **measures, "flags": flags})
+    return report
+
+
+def describe_boundary(entry: dict, reference: dict | None = None) -> str:
+    """One console line of a `boundary_report` entry."""
+    def level(name, unit, digits):
+        text = f"{name.replace('_', ' ')} {entry[name]:.{digits}f}{unit}"
+        if reference is not None:
+            text += f" (data ≤ {flag_level(reference, name):.{digits}f})"
+        return text
+    parts = [level("peak_jerk", "", 4), level("foot_skating", " m/s", 3), level("penetration", " m", 3),
+             level("root_speed_jump", " m/s", 3)]
+    verdict = "" if reference is None else (
+        "  OUTSIDE the training data: " + ", ".join(entry["flags"]) if entry["flags"] else "  within the data")
+    return f"boundary at frame {entry['frame']} ({entry['seconds']:.2f} s): " + ", ".join(parts) + verdict
+
+
 __all__: Sequence[str] = (
     "CONTACT_THRESHOLD", "PENETRATION_TOLERANCE", "Penetration", "SkatingSpeed", "floor_height",
-    "foot_contacts", "foot_joints", "foot_skating_speed", "ground_penetration",
+    "foot_contacts", "foot_joints", "foot_skating_speed", "ground_penetration", "jerk_per_frame",
+    "boundary_measures", "reference_levels", "dataset_reference_levels", "boundary_report", "describe_boundary", "BOUNDARY_MEASURES",
 )

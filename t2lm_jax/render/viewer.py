@@ -51,6 +51,7 @@ _PAGE = """<!DOCTYPE html>
  #bar input { position: absolute; left: 0; top: 18px; width: 100%; margin: 0; }
  .seg { position: absolute; top: 0; height: 16px; overflow: hidden; white-space: nowrap; font-size: 11px;
         color: #fff; padding: 1px 3px; box-sizing: border-box; border-right: 1px solid #fff; }
+ .flag { position: absolute; top: -4px; width: 0; height: 24px; border-left: 3px solid #d00; cursor: help; }
  #clock { font-variant-numeric: tabular-nums; min-width: 9em; text-align: right; }
  button { font: inherit; }
 </style></head>
@@ -82,6 +83,11 @@ M.segments.forEach((s, i) => {
   div.className = "seg"; div.textContent = s.text; div.title = s.text;
   div.style.left = (100 * s.start / T) + "%"; div.style.width = (100 * (s.end - s.start) / T) + "%";
   div.style.background = s.colour; barEl.appendChild(div);
+});
+M.flagged.forEach((b) => {  // boundaries whose transition lies outside the training data
+  const mark = document.createElement("div");
+  mark.className = "flag"; mark.title = b.text; mark.style.left = (100 * b.frame / T) + "%";
+  barEl.appendChild(mark);
 });
 function centre(t) {
   if (!followBox.checked) return M.centre;
@@ -157,8 +163,11 @@ requestAnimationFrame(tick);
 
 
 def viewer_html(joints, fps: float = 20.0, segments: Optional[Sequence[Segment]] = None, *,
-                title: str = "t2lm motion", skeleton: Optional[Skeleton] = None) -> str:
-    """The viewer page (see the module doc) of joints [T, J, 3] (metres, Y up) as a string."""
+                title: str = "t2lm motion", skeleton: Optional[Skeleton] = None,
+                boundaries: Sequence[dict] = ()) -> str:
+    """The viewer page (see the module doc) of joints [T, J, 3] (metres, Y up) as a string. `boundaries`:
+    `motion.quality.boundary_report` entries; those with flags get a red mark on the scrub bar (its tooltip
+    names the measures outside the training data)."""
     joints = _check_joints(joints)
     skeleton = _skeleton(joints, skeleton)
     fps = _check_fps(fps)
@@ -181,16 +190,21 @@ def viewer_html(joints, fps: float = 20.0, segments: Optional[Sequence[Segment]]
         "centre": [float((root[:, 0].min() + root[:, 0].max()) / 2), 0.9,
                    float((root[:, 2].min() + root[:, 2].max()) / 2)],
         "left_colour": LEFT_COLOUR, "right_colour": RIGHT_COLOUR, "centre_colour": CENTRE_COLOUR,
+        "flagged": [{"frame": int(entry["frame"]),
+                     "text": f"transition at {entry['frame'] / fps:.2f} s outside the training data: "
+                             + ", ".join(entry["flags"])}
+                    for entry in boundaries if entry.get("flags") and 0 <= int(entry["frame"]) < joints.shape[0]],
     }
     text = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")  # no "</script>" inside the block
     return _PAGE.replace("__TITLE__", html.escape(title)).replace("__DATA__", text)
 
 
 def write_viewer(joints, path: PathLike, fps: float = 20.0, segments: Optional[Sequence[Segment]] = None, *,
-                 title: str = "t2lm motion", skeleton: Optional[Skeleton] = None) -> Path:
+                 title: str = "t2lm motion", skeleton: Optional[Skeleton] = None,
+                 boundaries: Sequence[dict] = ()) -> Path:
     """Writes the viewer page of joints [T, J, 3] to `path` (.html), atomically; returns the path."""
     path = _check_path(path, ".html")
-    page = viewer_html(joints, fps, segments, title=title, skeleton=skeleton)
+    page = viewer_html(joints, fps, segments, title=title, skeleton=skeleton, boundaries=boundaries)
     return _atomic_write(path, lambda tmp: Path(tmp).write_text(page, encoding="utf-8"))
 
 

@@ -285,4 +285,7 @@ def export_model(workdir: str | os.PathLike, out: str | os.PathLike, step: int |
     }
     model = T2LMModel.of(run.vqvae, run.params, run.extra, run.mean, run.std, cfg, tree["params"],
                          config.text.backbone, min_frames, max_frames, info)
-    return save_model(model, out, overwrite=overwrite)
+    from t2lm_jax.motion.quality import dataset_reference_levels
+
+    reference = dataset_reference_levels(codes.meta["data_root"], config.data.train_split)
+    return save_model(dataclasses.replace(model, quality_reference=reference), out, overwrite=overwrite)
