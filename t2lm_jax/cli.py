@@ -97,6 +97,7 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "greedy": partial(flags.DEFINE_bool, "greedy", False, "Take the most likely code at every step."),
     "formats": partial(flags.DEFINE_list, "formats", "npy,gif,bvh,html", "Files to write: npy (joints.npy, "
                        "features.npy), gif, mp4, bvh (T2M skeleton, metres), html (self-contained viewer)."),
+    "in": partial(flags.DEFINE_alias, "in", "input"),
     "input": partial(flags.DEFINE_string, "input", None, "The motion to render: joints.npy [T, 22|21, 3], "
                      "features.npy [T, 263|251], DATA/new_joints/ID.npy or DATA/new_joint_vecs/ID.npy (captioned "
                      "by DATA/texts/ID.txt), a `t2lm generate` output folder, or a .bvh file."),
@@ -294,7 +295,7 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
 def cmd_edit(flag_values: flags.FlagValues) -> None:
     """Change one sentence of a generated motion and keep the rest.
 
-    --input=DIR: a `t2lm generate` (or `t2lm edit`) folder; one of --replace=K [--text=... --length=N],
+    --input=DIR (or --in=DIR): a `t2lm generate` (or `t2lm edit`) folder; one of --replace=K [--text=... --length=N],
     --insert=K --text=... --length=N, --delete=K, --move=K:J (sentences numbered from 1, as generate prints
     them); writes the edited motion to --out (--out=DIR --overwrite may be --input itself). Only the edited
     sentence is sampled (--seed, default derived from the motion's seed) and only the frames whose decoder
@@ -336,7 +337,8 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
                         f"{motion.model_fingerprint[:12]}…, --model's {generator.model.fingerprint[:12]}…): edit it "
                         f"with --model=the folder that generated it")
     generator = Generator(generator.model, sampling=motion.sampling, method="concat")
-    session = MotionSession(generator, motion)
+    previous = _previous_edits(source)
+    session = MotionSession(generator, motion, edits_done=len(previous))
     count = len(motion.segments)
 
     def sentence(value, flag: str, allow_end: bool = False) -> int:
@@ -359,7 +361,7 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
         report = session.move(sentence(int(first), "move"), sentence(int(second), "move"))
     edited = session.motion
     folder = write_outputs(edited, out, overwrite=flag_values.overwrite, formats=formats,
-                           extra={"edits": [*_previous_edits(source), report.describe()]})
+                           extra={"edits": [*previous, report.describe()]})
     for index, segment in enumerate(edited.segments, start=1):
         print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames  {segment.text}")
     print(report.describe())
@@ -570,8 +572,8 @@ COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "export": ("workdir", "out", "overwrite"),
     "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
                  *SAMPLING_FLAGS, "formats"),
-    "edit": ("input", "out", "overwrite", "model", "replace", "insert", "delete", "move", "text", "length", "seed",
-             "formats"),
+    "edit": ("input", "in", "out", "overwrite", "model", "replace", "insert", "delete", "move", "text", "length",
+             "seed", "formats"),
     "render": ("input", "out", "overwrite", "formats", "fps"),
     "import": ("t2mgpt_vq", "data", "out", "overwrite"),
     "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",

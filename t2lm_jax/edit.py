@@ -38,14 +38,15 @@ from t2lm_jax.generate import GeneratedMotion, Generator, Prompt, Segment, check
 from t2lm_jax.models.vqvae import decoder_code_dependency
 from t2lm_jax.motion.representation import features_to_joints
 
-_EDIT_SEED_STREAM = 0x45D1  # fold_in stream of an edit's default sampling key
+_EDIT_SEED_STEP = 1_000_003  # an edit's default seed: (motion seed + this x edit number) mod 2**63
 
 
 @dataclasses.dataclass(frozen=True)
 class EditReport:
-    """What an edit did. operation: "replace 1", "insert 2", "delete 0", "move 3 to 1" (0-based). spans:
-    [(start, end)] frame ranges of the new motion that were re-decoded (every other frame was copied);
-    kept_frames / decoded_frames: their counts. seconds: sampling + decoding time."""
+    """What an edit did. operation: "replace 1", "insert 2", "delete 0", "move 3 to 1" (0-based), with the
+    sampling seed of a new sentence ("replace 1, seed 5"). spans: [(start, end)] frame ranges of the new
+    motion that were re-decoded (every other frame was copied); kept_frames / decoded_frames: their counts.
+    seconds: sampling + decoding time."""
 
     operation: str
     spans: tuple[tuple[int, int], ...]
@@ -99,9 +100,12 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 class MotionSession:
     """A long motion held as per-sentence codes, edited in place: `replace`, `insert`, `delete`, `move`
-    (sentence indices from 0). `motion` is the current GeneratedMotion; `history` the EditReports so far."""
+    (sentence indices from 0). `motion` is the current GeneratedMotion; `history` the EditReports so far.
+    A new sentence is sampled with the `seed` given, else with (motion seed + 1,000,003 x edit number) mod
+    2**63, the edit number counting `edits_done` earlier edits (those a saved folder records) and this
+    session's."""
 
-    def __init__(self, generator: Generator, motion: GeneratedMotion):
+    def __init__(self, generator: Generator, motion: GeneratedMotion, edits_done: int = 0):
         if motion.method != "concat":
             raise T2LMError(f"only concat motions can be edited (this one was made by {motion.method!r}: its "
                             f"frames are not one decode of its codes)")
@@ -113,6 +117,7 @@ class MotionSession:
         self.generator = generator
         self.motion = motion
         self.history: list[EditReport] = []
+        self.edits_done = int(edits_done)
 
     # -- the edits
 
@@ -160,11 +165,11 @@ class MotionSession:
         fresh = {}
         if prompts:
             if seed is None:
-                key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(self.motion.seed),
-                                                            _EDIT_SEED_STREAM), len(self.history) + 1)
-            else:
-                key = jax.random.PRNGKey(check_seed(seed, "seed"))
-            codes = self.generator.sentence_codes(list(prompts), key)
+                number = self.edits_done + len(self.history) + 1
+                seed = (self.motion.seed + _EDIT_SEED_STEP * number) % 2**63
+            seed = check_seed(seed, "seed")
+            operation += f", seed {seed}"
+            codes = self.generator.sentence_codes(list(prompts), jax.random.PRNGKey(seed))
             fresh = {("new", i): (prompt, c) for i, (prompt, c) in enumerate(zip(prompts, codes))}
         count = len(self.motion.segments)
         order = list(range(start)) + [("new", i) for i in range(len(prompts))] + list(range(stop, count))

@@ -134,18 +134,19 @@ def test_the_edit_command_works_on_a_generate_folder(generator, motion, tmp_path
     assert np.array_equal(stored.features, motion.features)
     assert stored.model_fingerprint == generator.model.fingerprint != ""
 
-    argv = ["t2lm", "edit", f"--input={folder}", f"--out={tmp_path / 'edited'}", "--replace=2",
+    argv = ["t2lm", "edit", f"--in={folder}", f"--out={tmp_path / 'edited'}", "--replace=2",
             "--text=a person jumps twice.", "--length=80", "--formats=npy"]
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "2. frames   60- 140  80 frames  a person jumps twice." in printed and "re-decoded" in printed
     edited = read_outputs(tmp_path / "edited")
-    session = MotionSession(generator, motion)
-    session.replace(1, "a person jumps twice.", 80)
+    session = generator.edit(motion)
+    report = session.replace(1, "a person jumps twice.", 80)  # the same default seed: the first edit's
     np.testing.assert_array_equal(np.concatenate(edited.codes), np.concatenate(session.motion.codes))
+    assert report.operation == "replace 1, seed 1000003"
     assert np.array_equal(edited.features, session.motion.features)
     summary = json.loads((tmp_path / "edited" / "segments.json").read_text())
-    assert summary["edits"] and summary["edits"][0].startswith("replace 1")
+    assert summary["edits"] and summary["edits"][0].startswith("replace 1, seed 1000003: re-decoded")
     # The quality of every boundary, against the bundled model's training data, in the file and the console.
     assert generator.model.quality_reference is not None
     assert [entry["frame"] for entry in summary["boundaries"]] == [60, 140, 220]
