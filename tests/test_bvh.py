@@ -370,7 +370,6 @@ ERROR_CASES = {
                                  "CHANNELS 3 Zrotation Wrotation Yrotation"),
                         r"line 9: unknown channel 'Wrotation'"),
     "missing_motion": (lambda ls: ls[:ls.index("MOTION")], r"missing MOTION section"),
-    "frames_mismatch": (_replace("Frames: 3", "Frames: 4"), r"Frames: 4 but 3 frame lines"),
     "missing_frames_line": (_drop_line(lambda l: l.startswith("Frames:")), r"line 22: expected 'Frames:"),
     "wrong_value_count": (_replace("1 2 3 90 0 0 0 0 0 0 0 0", "1 2 3 90 0 0 0 0 0 0 0"),
                           r"line 25: frame has 11 values, the hierarchy declares 12 channels"),
@@ -406,6 +405,22 @@ def test_errors_name_file_and_line(tmp_path, case):
     message = str(info.value)
     assert f"broken_{case}.bvh" in message
     assert __import__("re").search(pattern, message), message
+
+
+@pytest.mark.parametrize("header", ["Frames: 2", "Frames: 4"])
+def test_a_frame_count_off_by_one_is_a_warning_and_the_lines_are_used(tmp_path, header):
+    from t2lm_jax.motion.bvh import BvhWarning
+
+    path = tmp_path / "off_by_one.bvh"
+    # Also what exporters write: CRLF line ends, tabs, a long Frame Time, trailing blank lines. Line 23 of
+    # the file (CHAIN starts with an empty line) is the Frames line.
+    text = CHAIN.replace("Frames: 3", header).replace("Frame Time: 0.0333333", "Frame Time:\t0.033333333333")
+    path.write_bytes((text.replace("  ", "\t") + "\n\n  \n").replace("\n", "\r\n").encode())
+    with pytest.warns(BvhWarning, match=rf"off_by_one\.bvh: line 23: header says {header} but 3 frame lines"):
+        mocap = read_bvh(str(path), units="m")
+    assert mocap.joints.shape == (3, 4, 3)
+    np.testing.assert_allclose(mocap.joints, read_bvh(write_text(tmp_path, "chain.bvh", CHAIN), units="m").joints,
+                               atol=ATOL)
 
 
 def test_missing_file_and_directory(tmp_path):

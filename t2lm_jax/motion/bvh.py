@@ -39,6 +39,7 @@ import logging
 import math
 import os
 import re
+import warnings
 from typing import Optional, Sequence, Union
 
 import numpy as np
@@ -63,6 +64,10 @@ UNIT_SCALES = {
 
 # (upper bound of the rest-pose extent in file units, unit), checked in order; see the module doc.
 _UNIT_DETECTION = ((7.0, "m"), (42.0, "cmu"), (100.0, "inch"), (500.0, "cm"), (math.inf, "mm"))
+
+
+class BvhWarning(UserWarning):
+    """Something a BVH exporter got wrong that the reader works around (named with the file and line)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -367,7 +372,9 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
 
     Raises T2LMError (naming the file and line) for a missing file, a broken hierarchy, a missing
     or malformed MOTION header, a frame line with the wrong number of values or a non-numeric
-    value, a frame count that differs from `Frames:`, or a non-positive Frame Time.
+    value, or a non-positive Frame Time. A `Frames:` count that differs from the frame lines present
+    (real exporters write one too many or too few) is a `BvhWarning` naming the file and line; the lines
+    are used. CRLF line ends, tabs, blank lines and OFFSET values over several lines are read as such.
     """
     path = os.fspath(path)
     lines = _read_text(path).splitlines()
@@ -423,9 +430,9 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
             raise T2LMError(f"{path}: line {lineno}: frame has {len(row)} values, the hierarchy "
                             f"declares {num_channels} channels")
     if len(rows) != num_frames:
-        where = f"line {frame_lines[-1][0]}" if frame_lines else f"line {cursor}"
-        raise T2LMError(f"{path}: {where}: header says Frames: {num_frames} but {len(rows)} frame "
-                        "lines follow")
+        warnings.warn(f"{path}: line {frames_line}: header says Frames: {num_frames} but {len(rows)} frame "
+                      f"lines follow; using the {len(rows)} lines", BvhWarning, stacklevel=2)
+        num_frames = len(rows)
     try:
         motion = np.array(rows, dtype=np.float64).reshape(num_frames, num_channels)
     except ValueError:
