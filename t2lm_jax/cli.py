@@ -59,8 +59,11 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "overwrite": partial(flags.DEFINE_bool, "overwrite", False, "Replace a non-empty --out folder."),
     "seed": partial(flags.DEFINE_integer, "seed", 0, "Random seed (prepare: the starter corpus; generate, "
                     "evaluate: the code sampler)."),
-    "source": partial(flags.DEFINE_enum, "source", "starter", ["starter", "deepmimic"],
-                      "What to build: the starter corpus, or the DeepMimic clips only."),
+    "source": partial(flags.DEFINE_enum, "source", "starter", ["starter", "deepmimic", "bvh"],
+                      "What to build: the starter corpus, the DeepMimic clips only, or a folder of BVH files "
+                      "(--input, --captions)."),
+    "captions": partial(flags.DEFINE_string, "captions", None, "prepare --source=bvh: a file of 'ID#caption' "
+                        "lines (ID: a BVH file's name without .bvh) or a HumanML3D texts/ folder."),
     "size": partial(flags.DEFINE_integer, "size", None, "Procedural motions in the starter corpus; default 3000."),
     "transitions": partial(flags.DEFINE_integer, "transitions", None, "Multi-action reference sequences in the "
                            "starter corpus; default 32."),
@@ -68,6 +71,7 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "mirror": partial(flags.DEFINE_bool, "mirror", True, "Also write left-right mirrored copies "
                       "(--source=deepmimic)."),
     "data": partial(flags.DEFINE_string, "data", None, "A HumanML3D-layout folder."),
+    "bvh": partial(flags.DEFINE_string, "bvh", None, "info: a BVH file whose mapping onto the T2M skeleton to print."),
     "split": partial(flags.DEFINE_string, "split", None, "Split name; default train (info) or test (evaluate)."),
     "min_motion_len": partial(flags.DEFINE_integer, "min_motion_len", None, "Shortest motion the reader keeps; "
                               "default 40 for 22 joints."),
@@ -150,9 +154,21 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
 
     --source=starter (the default): the starter corpus of procedural motions, DeepMimic clips and multi-action
     transition references (--size, --seed, --transitions); --source=deepmimic: only the DeepMimic clips shipped
-    with pybullet (--clips, --mirror).
+    with pybullet (--clips, --mirror); --source=bvh --input=DIR --captions=FILE: the BVH files of DIR (any
+    humanoid convention; files that cannot be read are listed with the reason) with their captions.
     """
     out = Path(_require(flag_values, "out"))
+    if flag_values.source != "bvh":
+        _only_for(flag_values, "bvh", ["input", "captions"])
+    if flag_values.source == "bvh":
+        _only_for(flag_values, "starter", ["seed", "size", "transitions"])
+        _only_for(flag_values, "deepmimic", ["clips"])
+        from t2lm_jax.data.mocap_folder import build_bvh_folder
+
+        summary = build_bvh_folder(Path(_require(flag_values, "input")), Path(_require(flag_values, "captions")),
+                                   out, mirror=flag_values.mirror, overwrite=flag_values.overwrite)
+        print(summary.table())
+        return
     if flag_values.source == "deepmimic":
         _only_for(flag_values, "starter", ["seed", "size", "transitions"])
         from t2lm_jax.data.mocap_folder import build_deepmimic_folder
@@ -172,7 +188,13 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
 
 
 def cmd_info(flag_values: flags.FlagValues) -> None:
-    """Print the summary of an existing HumanML3D-layout folder."""
+    """Print the summary of an existing HumanML3D-layout folder (--data), or how a BVH file maps onto the T2M
+    skeleton (--bvh=FILE: its units, frames, and which source joint each T2M joint comes from)."""
+    if flag_values.bvh:
+        if flag_values["data"].present:
+            raise T2LMError("give either --data or --bvh, not both")
+        _bvh_info(flag_values.bvh)
+        return
     from t2lm_jax.data.humanml3d import HumanML3DDataset
 
     split = "train" if flag_values.split is None else flag_values.split
@@ -180,6 +202,20 @@ def cmd_info(flag_values: flags.FlagValues) -> None:
                                min_motion_len=flag_values.min_motion_len)
     for key, value in dataset.summary().items():
         print(f"{key:>16}: {value:.4f}" if isinstance(value, float) else f"{key:>16}: {value}")
+
+
+def _bvh_info(path: str) -> None:
+    from t2lm_jax.motion.bvh import read_bvh
+    from t2lm_jax.motion.joint_meaning import mapping_report
+    from t2lm_jax.motion.retarget import map_joints_to_t2m
+
+    mocap = read_bvh(path)
+    chosen, found = map_joints_to_t2m(mocap.names, parents=mocap.parents, joints=mocap.joints, source=path)
+    how = "mapped by meaning (names and hierarchy)" if chosen == "meaning" else f"mapped by the {chosen!r} table"
+    print(f"{path}: {len(mocap.names)} joints (end sites included), {len(mocap.joints)} frames at "
+          f"{mocap.fps:g} fps, unit {mocap.unit}; {how}:")
+    for t2m, source in mapping_report(mocap.names, found):
+        print(f"  {t2m:>15} <- {source}")
 
 
 def _one_line(error: BaseException) -> str:
@@ -566,8 +602,9 @@ COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepar
                                                            "edit": cmd_edit, "render": cmd_render,
                                                            "evaluate": cmd_evaluate}
 COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
-    "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror"),
-    "info": ("data", "split", "min_motion_len"),
+    "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror", "input", "in",
+                "captions"),
+    "info": ("data", "split", "min_motion_len", "bvh"),
     "train": ("config", "workdir", "coordinator_address", "num_processes", "process_id"),
     "export": ("workdir", "out", "overwrite"),
     "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",

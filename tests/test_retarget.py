@@ -252,7 +252,11 @@ def test_mixamo_without_prefix_fewer_spine_joints_and_no_toes(tmp_path):
     chosen, found = map_joints_to_t2m(mocap.names)
     assert chosen == "mixamo"
     assert found["spine3"] is None and found["left_foot"] is None
-    joints = retarget_to_t2m(mocap)
+    # By meaning (the default with the hierarchy) the chest is where the arms hang: Spine1 is spine3 there.
+    chosen, by_meaning = map_joints_to_t2m(mocap.names, parents=mocap.parents, joints=mocap.joints)
+    assert chosen == "meaning" and mocap.names[by_meaning["spine3"]] == "Spine1"
+    assert by_meaning["spine2"] is None and by_meaning["left_foot"] is None
+    joints = retarget_to_t2m(mocap, name_map="mixamo")
     expected = reference_fk(parents, offsets, rotations, root)
     np.testing.assert_allclose(joints[:, T2M["spine2"]], expected[:, names.index("Spine1")], atol=ATOL)
     # spine3 on spine2 -> neck at the target-length fraction.

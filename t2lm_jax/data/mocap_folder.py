@@ -128,3 +128,126 @@ def build_deepmimic_folder(out: Path, clips: Optional[Sequence[str]] = None, mir
     ids = list(motions)
     root = hml.write_folder(out, motions, {"deepmimic": ids, "train": ids, "all": ids}, overwrite=overwrite)
     return MocapFolderSummary(Path(root), tuple(rows), time.perf_counter() - start)
+
+
+def caption_tokens(text: str) -> tuple[str, ...]:
+    """HumanML3D-style 'word/POS' tokens of a caption: words the starter corpus' lexicon knows get its lemma
+    and part of speech, others their lower-case form and OTHER (what the evaluator's word vectorizer reads
+    for an unknown part of speech)."""
+    from t2lm_jax.corpus.captions import LEXICON
+
+    tokens = []
+    for piece in text.split():
+        word = piece.strip(",.;:!?\"'()").lower()
+        if not word:
+            continue
+        lemma, tags = LEXICON.get(word, (word, ("OTHER",)))
+        tokens.append(f"{lemma}/{tags[0]}")
+    return tuple(tokens)
+
+
+def read_caption_source(path: Path) -> dict[str, list[hml.Caption]]:
+    """Captions per motion ID: a file of `ID#caption` lines (several per ID allowed; blank lines and lines
+    starting with '#' skipped), or a HumanML3D `texts/` folder of ID.txt files."""
+    path = Path(path)
+    if path.is_dir():
+        return {text.stem: hml.read_texts(text) for text in sorted(path.glob("*.txt"))}
+    try:
+        content = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise T2LMError(f"--captions: {path} does not exist") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise T2LMError(f"--captions: {path} cannot be read ({error})") from None
+    captions: dict[str, list[hml.Caption]] = {}
+    for lineno, line in enumerate(content.splitlines(), start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        motion_id, sep, text = stripped.partition("#")
+        if not sep or not motion_id.strip() or not text.strip():
+            raise T2LMError(f"{path}:{lineno}: expected 'ID#caption', got {stripped[:60]!r}")
+        captions.setdefault(motion_id.strip(), []).append(hml.Caption(text.strip(), caption_tokens(text)))
+    if not captions:
+        raise T2LMError(f"{path}: no captions")
+    return captions
+
+
+def _bvh_splits(ids: Sequence[str]) -> dict[str, list[str]]:
+    """train / val / test of the originals (8 : 1 : 1 by sorted order, every motion in each when there are
+    fewer than 10), each with its mirror, and all."""
+    originals = sorted(i for i in ids if not i.startswith("M_") or i[2:] not in ids)
+    if len(originals) < 10:
+        parts = {"train": originals, "val": originals, "test": originals}
+    else:
+        parts = {"train": [i for k, i in enumerate(originals) if k % 10 not in (8, 9)],
+                 "val": [i for k, i in enumerate(originals) if k % 10 == 8],
+                 "test": [i for k, i in enumerate(originals) if k % 10 == 9]}
+    with_mirrors = {name: [m for i in part for m in (i, "M_" + i) if m in ids] for name, part in parts.items()}
+    return dict(with_mirrors, all=sorted(ids))
+
+
+@dataclasses.dataclass(frozen=True)
+class BvhFolderSummary(MocapFolderSummary):
+    failed: tuple[tuple[str, str], ...] = ()  # (file, why) of the files not written
+    warnings: tuple[str, ...] = ()
+
+    def table(self) -> str:
+        lines = [super().table()]
+        lines += [f"warning: {message}" for message in self.warnings]
+        lines += [f"not written: {name}: {why}" for name, why in self.failed]
+        return "\n".join(lines)
+
+
+def build_bvh_folder(source: Path, captions: Path, out: Path, mirror: bool = True, overwrite: bool = False,
+                     progress: bool = True) -> BvhFolderSummary:
+    """Writes the BVH files of folder `source` (any humanoid convention: `motion.retarget`) with their
+    captions as a HumanML3D folder at `out`: features, joints, texts, splits (`_bvh_splits`), Mean/Std. A
+    file that cannot be read or mapped, is shorter than HumanML3D's 40 frames at 20 fps, or has no caption,
+    is listed with the reason in the summary; the others are written. T2LMError when none can be."""
+    import warnings
+
+    from t2lm_jax.motion.bvh import read_bvh
+    from t2lm_jax.motion.retarget import retarget_to_t2m
+
+    start = time.perf_counter()
+    source = Path(source)
+    if not source.is_dir():
+        raise T2LMError(f"--input={source}: not a folder of BVH files")
+    files = sorted(p for p in source.iterdir() if p.suffix.lower() == ".bvh")
+    if not files:
+        raise T2LMError(f"--input={source}: no .bvh files in it")
+    caption_table = read_caption_source(captions)
+    out = check_output_folder(out, overwrite, "--out")
+    shortest = hml.default_min_motion_len(22)
+    motions, rows, failed, notes = {}, [], [], []
+    for path in tqdm(files, desc="bvh files", disable=not progress):
+        motion_id = path.stem
+        if motion_id not in caption_table:
+            failed.append((path.name, f"no caption for ID {motion_id!r} in {captions}"))
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                joints = retarget_to_t2m(read_bvh(path), fps=hml.FPS)
+            except T2LMError as error:
+                failed.append((path.name, str(error).removeprefix(f"{path}: ")))
+                continue
+        notes.extend(str(w.message) for w in caught)
+        if len(joints) < shortest:
+            failed.append((path.name, f"{len(joints)} frames at {hml.FPS} fps, fewer than HumanML3D's {shortest}"))
+            continue
+        joints = joints - np.array([0.0, joints[..., 1].min(), 0.0], np.float32)  # feet on the floor
+        variants = [(motion_id, joints, caption_table[motion_id])]
+        if mirror:
+            variants.append((f"M_{motion_id}", np.asarray(mirror_joints(joints)),
+                             [c.mirrored() for c in caption_table[motion_id]]))
+        for variant_id, variant_joints, variant_captions in variants:
+            features = np.asarray(joints_to_features(variant_joints, T2M_SKELETON), np.float32)
+            recovered = np.asarray(features_to_joints(features), np.float32)
+            motions[variant_id] = (features, recovered, variant_captions)
+            rows.append((variant_id, features.shape[0], len(variant_captions)))
+    if not motions:
+        reasons = "; ".join(f"{name}: {why}" for name, why in failed[:5])
+        raise T2LMError(f"--input={source}: none of the {len(files)} BVH files could be written ({reasons})")
+    root = hml.write_folder(out, motions, _bvh_splits(list(motions)), overwrite=overwrite)
+    return BvhFolderSummary(Path(root), tuple(rows), time.perf_counter() - start, tuple(failed), tuple(notes))

@@ -17,6 +17,9 @@ T2LMError lists them. Names are matched case-insensitively, ignoring a namespace
 last ':' or '|' (e.g. "mixamorig:") and non-alphanumerics; a source name that ends with the wanted
 name (e.g. "mixamorigLeftArm") matches when it is the only one that does.
 
+By default joints are mapped by meaning (`t2lm_jax.motion.joint_meaning.map_by_meaning`: sides and body parts
+read from the names, limbs walked along the hierarchy), which covers Biovision, Unreal, Blender, DAZ, Rokoko
+and other conventions besides the three tables below; the tables stay selectable by name and are the fallback.
 Built-in name maps (`NAME_MAPS`): "cmu" (the CMU BVH conversions: Hips, LHipJoint, LeftUpLeg, ...,
 LowerBack, Spine, Spine1, Neck, Neck1, Head, LeftShoulder, LeftArm, ...), "mixamo" (Hips, Spine,
 Spine1, Spine2, Neck, Head, LeftShoulder, LeftArm, ...), "t2m" (the T2M names themselves, and SMPL's
@@ -157,22 +160,39 @@ def map_joints_to_t2m(
     names: Sequence[str],
     name_map: Union[None, str, Mapping[str, Optional[str]]] = None,
     source: str = "mocap",
+    parents: Optional[Sequence[int]] = None,
+    joints: Optional[np.ndarray] = None,
 ) -> tuple[str, dict[str, Optional[int]]]:
-    """Matches source joint names to the T2M joints.
+    """Matches source joints to the T2M joints.
 
     Args:
       names: the source joint names.
-      name_map: None (detect among `NAME_MAPS`), the name of a built-in map, or a user map
-        {t2m_joint_name: source_joint_name or None}; T2M joints left out are treated as missing.
+      name_map: None (by meaning when `parents` and `joints` are given, `t2m_jax.motion.joint_meaning`;
+        else, or when that fails, detect among `NAME_MAPS`), "meaning", the name of a built-in map, or a
+        user map {t2m_joint_name: source_joint_name or None}; T2M joints left out are treated as missing.
       source: used in error messages.
+      parents, joints: the hierarchy and the positions [T, J, 3] the meaning-based mapping reads.
 
     Returns:
-      (the map used: "cmu", "mixamo", "t2m" or "user", {t2m name: source index or None}).
+      (the map used: "meaning", "cmu", "mixamo", "t2m" or "user", {t2m name: source index or None}).
 
     Raises:
       T2LMError: unknown map / T2M names / source names, or essential joints missing.
     """
     names = tuple(names)
+    if name_map in (None, "meaning") and parents is not None and joints is not None:
+        from t2lm_jax.motion.joint_meaning import map_by_meaning
+
+        try:
+            found = map_by_meaning(names, parents, joints, source)
+        except T2LMError:
+            if name_map == "meaning":
+                raise
+        else:
+            if not _missing_essentials(found):
+                return "meaning", found
+    if name_map == "meaning":
+        raise T2LMError(f"{source}: the meaning-based mapping needs the hierarchy and positions")
     if isinstance(name_map, str):
         if name_map not in NAME_MAPS:
             raise T2LMError(f"{source}: unknown name map {name_map!r}; built-in maps: "
@@ -298,8 +318,8 @@ def retarget_to_t2m(
     Args:
       mocap: joint positions in metres (e.g. from `read_bvh`).
       fps: output frame rate (linear resampling with `resample_linear`); None keeps mocap.fps.
-      name_map: None (detect CMU / Mixamo / T2M-SMPL names), a built-in map name, or
-        {t2m_joint_name: source_joint_name}; see `map_joints_to_t2m`.
+      name_map: None (by the joints' meaning and hierarchy; the built-in tables if that fails), "meaning",
+        a built-in map name, or {t2m_joint_name: source_joint_name}; see `map_joints_to_t2m`.
       up_axis: "auto" (from the first frame: the axis along which head minus the mean of the feet
         points, sign included), or "y", "z" (also "x", "-y", "-z", "-x").
 
@@ -307,7 +327,7 @@ def retarget_to_t2m(
       float32 [T', 22, 3] joint positions in T2M order (`T2M_JOINT_NAMES`).
     """
     source = mocap.source or "mocap"
-    chosen, found = map_joints_to_t2m(mocap.names, name_map, source)
+    chosen, found = map_joints_to_t2m(mocap.names, name_map, source, mocap.parents, mocap.joints)
     present = [found[n] is not None for n in T2M_JOINT_NAMES]
     gather = [found[n] if found[n] is not None else 0 for n in T2M_JOINT_NAMES]
     joints = np.asarray(mocap.joints, np.float64)[:, gather]
