@@ -195,18 +195,20 @@ def boundary_measures(joints, frame: int, fps: float = 20.0, window: int = TRANS
     peak_jerk (max `jerk_per_frame`), foot_skating (m/s, `foot_skating_speed` mean; 0 without contact),
     penetration (m below y = 0, `ground_penetration` max depth) and root_speed_jump (m/s: the mean horizontal
     root speed over the SPEED_FRAMES steps after `frame` minus that over the steps before it, absolute)."""
-    joints = np.asarray(joints, np.float64)
+    joints = np.asarray(joints)  # only the frames read below are converted: O(window) per boundary
     if joints.ndim != 3 or joints.shape[0] < 8:
         raise T2LMError(f"boundary_measures: joints must be [T >= 8, J, 3], got {joints.shape}")
-    first = max(0, int(frame) - window // 2)
+    frame = int(frame)
+    first = max(0, frame - window // 2)
     last = min(len(joints), first + window)
     first = max(0, last - window)
-    part = joints[first:last]
+    part = joints[first:last].astype(np.float64)
     skating = float(foot_skating_speed(part, fps=fps).mean)
-    root = joints[:, 0, [0, 2]]
-    speed = np.linalg.norm(np.diff(root, axis=0), axis=-1) * fps  # step t: frames t -> t+1
-    before = speed[max(0, frame - SPEED_FRAMES):frame]
-    after = speed[frame:frame + SPEED_FRAMES]
+    lo, hi = max(0, frame - SPEED_FRAMES), min(len(joints), frame + SPEED_FRAMES + 1)
+    root = joints[lo:hi, 0, [0, 2]].astype(np.float64)
+    speed = np.linalg.norm(np.diff(root, axis=0), axis=-1) * fps  # step k: frames lo + k -> lo + k + 1
+    before = speed[:max(0, frame - lo)]
+    after = speed[frame - lo:frame - lo + SPEED_FRAMES]
     jump = abs(float(after.mean()) - float(before.mean())) if len(before) and len(after) else 0.0
     return {"peak_jerk": float(np.max(jerk_per_frame(part))),
             "foot_skating": 0.0 if np.isnan(skating) else skating,
