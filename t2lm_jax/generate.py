@@ -275,12 +275,6 @@ class Generator:
         return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling,
                                self.model.fingerprint, sentence_boundaries(joints, segments, self.model))
 
-    def edit(self, motion: GeneratedMotion, edits_done: int = 0):
-        """A `t2lm_jax.edit.MotionSession` over `motion` (made by this generator's model, method concat)."""
-        from t2lm_jax.edit import MotionSession
-
-        return MotionSession(self, motion, edits_done)
-
     def sentence_features(self, prompts: Sequence[Prompt], rng: jax.Array, batch_size: int = 64) -> list[np.ndarray]:
         """Raw features [frames_i, D] of each sentence generated on its own (codes by `sentence_codes` in
         batches, each sequence decoded alone): what the single-action protocol scores."""

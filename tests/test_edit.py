@@ -140,7 +140,7 @@ def test_the_edit_command_works_on_a_generate_folder(generator, motion, tmp_path
     printed = capsys.readouterr().out
     assert "2. frames   60- 140  80 frames  a person jumps twice." in printed and "re-decoded" in printed
     edited = read_outputs(tmp_path / "edited")
-    session = generator.edit(motion)
+    session = MotionSession(generator, motion)
     report = session.replace(1, "a person jumps twice.", 80)  # the same default seed: the first edit's
     np.testing.assert_array_equal(np.concatenate(edited.codes), np.concatenate(session.motion.codes))
     assert report.operation == "replace 1, seed 1000003"

@@ -10,14 +10,15 @@ import pytest
 from PIL import Image
 
 from t2lm_jax.motion import T2M_SKELETON
-from t2lm_jax.render import raster, stick
+from t2lm_jax.render import raster
+from t2lm_jax.render.scene import LEFT_COLOUR, RIGHT_COLOUR, Scene
 from test_render import colour_pixels, standing_pose, walking
 
 SIZE, TOP, DPI = (4.0, 4.0), 0.75, 60
 
 
 def paint(joints, frames, segments=(), view="auto", legend=None):
-    scene = stick._Scene(joints, T2M_SKELETON, list(segments), view, 15.0, -60.0, 20.0)
+    scene = Scene(joints, T2M_SKELETON, list(segments), view, 15.0, -60.0, 20.0)
     painter = raster.FramePainter(scene, frames, size=SIZE, top=TOP, dpi=DPI, title="",
                                   legend=not segments if legend is None else legend)
     return scene, [painter.paint(frame, "", "#333333", "", 0.08) for frame in frames]
@@ -47,7 +48,7 @@ def test_head_and_feet_land_where_the_camera_projects_them():
     patch = rgb[int(y) - 1:int(y) + 2, int(x) - 1:int(x) + 2]
     centre = np.array([0x33, 0x33, 0x33])
     assert np.abs(patch - centre).sum(-1).min() < 40, patch  # the head disc, in the spine's colour
-    for name, colour in (("left_foot", stick.LEFT_COLOUR), ("right_foot", stick.RIGHT_COLOUR)):
+    for name, colour in (("left_foot", LEFT_COLOUR), ("right_foot", RIGHT_COLOUR)):
         x, y = expected_pixel(pose[0, T2M_SKELETON.joint_names.index(name)], window)
         near = Image.fromarray(rgb[int(y) - 3:int(y) + 4, int(x) - 3:int(x) + 4].astype(np.uint8))
         assert colour_pixels(near, colour, tolerance=90) >= 1, name
@@ -83,6 +84,6 @@ def test_legend_only_without_sentences():
     _, (with_sentence,) = paint(joints, [0], segments=[("walk", 0, 10)])
     corner = (slice(int((SIZE[1] - 0.3) * DPI), None), slice(0, int(0.25 * SIZE[0] * DPI)))
     plain_corner = Image.fromarray(np.asarray(plain)[corner])
-    assert colour_pixels(plain_corner, stick.LEFT_COLOUR) > 5
-    assert colour_pixels(plain_corner, stick.RIGHT_COLOUR) > 5
-    assert colour_pixels(Image.fromarray(np.asarray(with_sentence)[corner]), stick.RIGHT_COLOUR) == 0
+    assert colour_pixels(plain_corner, LEFT_COLOUR) > 5
+    assert colour_pixels(plain_corner, RIGHT_COLOUR) > 5
+    assert colour_pixels(Image.fromarray(np.asarray(with_sentence)[corner]), RIGHT_COLOUR) == 0

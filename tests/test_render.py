@@ -12,7 +12,7 @@ from PIL import Image
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion import KIT_SKELETON, T2M_SKELETON
 from t2lm_jax.render import gif_stride, render_gif, render_strip
-from t2lm_jax.render import stick
+from t2lm_jax.render import scene
 
 
 def standing_pose(skeleton=T2M_SKELETON) -> np.ndarray:
@@ -52,8 +52,8 @@ def test_strip_size_panels_and_side_colours(tmp_path):
         assert width == 4 * 2.0 * 50
         assert 0.5 * 2.0 * 50 < height < 4 * 2.0 * 50
         # Left limbs blue, right limbs red.
-        assert colour_pixels(image, stick.LEFT_COLOUR) > 20
-        assert colour_pixels(image, stick.RIGHT_COLOUR) > 20
+        assert colour_pixels(image, scene.LEFT_COLOUR) > 20
+        assert colour_pixels(image, scene.RIGHT_COLOUR) > 20
     # More panels than frames: one panel per frame.
     with Image.open(render_strip(walking(3), tmp_path / "short.png", frames=8, panel_width=2.0, dpi=50)) as image:
         assert image.size[0] == 3 * 2.0 * 50
@@ -67,8 +67,8 @@ def test_strip_captions_segments_kit_and_follow_view(tmp_path):
     kit = walking(skeleton=KIT_SKELETON)
     render_strip(kit, tmp_path / "kit.png", frames=2, dpi=40)
     long_walk = walking(100, speed=2.0)  # 10 m: beyond the fixed window
-    assert stick._Scene(long_walk, T2M_SKELETON, [], "auto", 15, -60, 20).follow
-    assert not stick._Scene(walking(), T2M_SKELETON, [], "auto", 15, -60, 20).follow
+    assert scene.Scene(long_walk, T2M_SKELETON, [], "auto", 15, -60, 20).follow
+    assert not scene.Scene(walking(), T2M_SKELETON, [], "auto", 15, -60, 20).follow
     render_strip(long_walk, tmp_path / "long.png", frames=4, dpi=40)
     for name in ("c", "t", "s", "kit", "long"):
         with Image.open(tmp_path / f"{name}.png") as image:
@@ -95,7 +95,7 @@ def test_gif_frames_timing_and_stride(tmp_path):
 def test_gif_segments_colour_the_figure_per_sentence(tmp_path):
     segments = [("a person walks", 0, 10), ("then glides on", 10, 20)]
     path = render_gif(walking(20), tmp_path / "seg.gif", segments=segments, title="two sentences", dpi=60)
-    first, second = stick.SEGMENT_COLOURS[0], stick.SEGMENT_COLOURS[1]
+    first, second = scene.SEGMENT_COLOURS[0], scene.SEGMENT_COLOURS[1]
     with Image.open(path) as image:
         assert image.n_frames == 20
         image.seek(2)

@@ -1,6 +1,6 @@
 """Animation frames painted with Pillow: the picture `render_gif` and `render_mp4` show, one RGB image per frame.
 
-The geometry (camera, projection, window, colours per sentence) is `stick._Scene`'s, the same one the PNG strip
+The geometry (camera, projection, window, colours per sentence) is `t2lm_jax.render.scene.Scene`'s, the same one the PNG strip
 draws with matplotlib; this module only paints it, about 2 ms a frame where a matplotlib canvas takes ~18 ms
 (most of it laying out text).
 
@@ -27,6 +27,8 @@ from typing import Sequence
 
 import numpy as np
 from PIL import Image, ImageColor, ImageDraw, ImageFont
+
+from t2lm_jax.render.scene import FLOOR_COLOUR, GRID_COLOUR, LEFT_COLOUR, RIGHT_COLOUR, SHADOW_COLOUR
 
 SUPERSAMPLE = 2
 POINTS_PER_INCH = 72.0
@@ -58,13 +60,11 @@ def _even_floor(value: float) -> int:
 
 
 class FramePainter:
-    """Paints frames `frames` of one `stick._Scene` as RGB PIL images of `size` inches x `dpi`."""
+    """Paints frames `frames` of one `Scene` as RGB PIL images of `size` inches x `dpi`."""
 
     def __init__(self, scene, frames: Sequence[int], *, size: tuple[float, float], top: float, dpi: float, title: str, legend: bool,
                  line_width: float = 2.6):
-        from t2lm_jax.render import stick
-
-        self.scene, self.stick = scene, stick
+        self.scene = scene
         self.dpi, self.line_width = float(dpi), line_width
         self.width_in, self.height_in = size
         self.size = (int(round(size[0] * dpi)), int(round(size[1] * dpi)))  # output pixels
@@ -130,24 +130,24 @@ class FramePainter:
     def _paint_floor(self, canvas_size: tuple[int, int], shift: np.ndarray) -> Image.Image:
         """The floor layer, supersampled, on a canvas of `canvas_size` whose pixel (0, 0) is floor-canvas pixel
         `shift`."""
-        scene, stick = self.scene, self.stick
+        scene = self.scene
         image = Image.new("RGB", canvas_size, (255, 255, 255))
         draw = ImageDraw.Draw(image)
         corners, grid = scene.floor_geometry()
         draw.polygon([tuple(p) for p in (self._canvas_pixels(corners) - shift).tolist()],
-                     fill=_rgb(stick.FLOOR_COLOUR))
+                     fill=_rgb(FLOOR_COLOUR))
         grid_width = max(int(round(self._points(0.6))), 1)
         for line in (self._canvas_pixels(grid) - shift).tolist():
-            draw.line([*line[0], *line[1]], fill=_rgb(stick.GRID_COLOUR), width=grid_width)
+            draw.line([*line[0], *line[1]], fill=_rgb(GRID_COLOUR), width=grid_width)
         self._dashed(draw, self._canvas_pixels(scene.trace) - shift, _rgb(TRACE_COLOUR), 0.8, dash_pt=1.6)
         return image
 
     def _moving_parts(self, frame: int) -> list[tuple[str, np.ndarray, tuple, float]]:
         """[(kind, canvas pixels [n, 2], colour, width or diameter in points)] of `frame`, in painting order."""
-        scene, stick = self.scene, self.stick
+        scene = self.scene
         parts = [("trace", self._canvas_pixels(points), _rgb(colour), 1.6)
                  for points, colour in scene.past_traces(frame)]
-        parts += [("line", self._canvas_pixels(piece), _rgb(stick.SHADOW_COLOUR), self.line_width * 0.9)
+        parts += [("line", self._canvas_pixels(piece), _rgb(SHADOW_COLOUR), self.line_width * 0.9)
                   for piece in scene.shadow_pieces(frame)]
         for points, colour in scene.chains_far_to_near(frame):
             pixels = self._canvas_pixels(points)
@@ -220,9 +220,8 @@ class FramePainter:
         draw = ImageDraw.Draw(image)
         bottom = self.height_in - 0.02
         if self.legend:  # over the axes, so after them
-            stick = self.stick
-            self._text(draw, (0.02 * self.width_in, bottom), "left", 7, _rgb(stick.LEFT_COLOUR), "ld", bold=True)
-            self._text(draw, (0.02 * self.width_in + 0.25, bottom), "right", 7, _rgb(stick.RIGHT_COLOUR), "ld",
+            self._text(draw, (0.02 * self.width_in, bottom), "left", 7, _rgb(LEFT_COLOUR), "ld", bold=True)
+            self._text(draw, (0.02 * self.width_in + 0.25, bottom), "right", 7, _rgb(RIGHT_COLOUR), "ld",
                        bold=True)
         self._text(draw, (0.98 * self.width_in, bottom), clock, 7, _rgb(CLOCK_COLOUR), "rd")
         return image

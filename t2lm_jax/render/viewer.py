@@ -21,11 +21,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from t2lm_jax.motion.skeleton import Skeleton
+from t2lm_jax.render.scene import CENTRE_COLOUR, LEFT_COLOUR, RIGHT_COLOUR, SEGMENT_COLOURS, chain_side, head_joint
 from t2lm_jax.render.stick import (
-    CENTRE_COLOUR,
-    LEFT_COLOUR,
-    RIGHT_COLOUR,
-    SEGMENT_COLOURS,
     PathLike,
     Segment,
     _atomic_write,
@@ -33,8 +30,6 @@ from t2lm_jax.render.stick import (
     _check_joints,
     _check_path,
     _check_segments,
-    _head_joint,
-    _side,
     _skeleton,
 )
 
@@ -181,8 +176,8 @@ def viewer_html(joints, fps: float = 20.0, segments: Optional[Sequence[Segment]]
         "fps": fps, "frames": int(joints.shape[0]), "joints_per_frame": int(joints.shape[1]),
         "positions": np.rint(joints * 1000).astype(np.int64).ravel().tolist(),
         "chains": [list(map(int, chain)) for chain in skeleton.kinematic_chains],
-        "sides": [_side(skeleton, chain) for chain in skeleton.kinematic_chains],
-        "head": int(_head_joint(skeleton)),
+        "sides": [chain_side(skeleton, chain) for chain in skeleton.kinematic_chains],
+        "head": int(head_joint(skeleton)),
         "segments": [{"text": text, "start": int(start), "end": int(end),
                       "colour": SEGMENT_COLOURS[index % len(SEGMENT_COLOURS)]}
                      for index, (text, start, end) in enumerate(segments)],
