@@ -3,8 +3,9 @@ by 2 processes continued by 1: the eval rows of metrics.jsonl compared.
 
     python3 experiments/multiprocess_equivalence.py [--out experiments/results/multiprocess_equivalence.md]
 
-On a starter corpus of 48 motions (built in a temporary folder): the VQ-VAE (tiny, width 32, 12 steps), the
-text-to-code model on that VQ-VAE (tiny, 12 steps) and the evaluator (tiny: autoencoder and matching phases).
+On a starter corpus of 45 motions (8 families, 5 motions each, walk 10; built in a temporary folder): the
+VQ-VAE (tiny, width 32, 12 steps), the text-to-code model on that VQ-VAE (tiny, 12 steps) and the evaluator
+(tiny: autoencoder and matching phases).
 For each stage: the same command as 1 process and as 2 processes (t2lm_jax.train.distributed.launch_local);
 then the 2-process workdir continued to 18 steps by 1 process against 1 process run straight to 18 steps. The
 table gives the largest relative difference over every eval metric and row.
@@ -19,6 +20,9 @@ from pathlib import Path
 
 from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.train.distributed import launch_local
+
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added.
+CORPUS_FAMILIES = ("walk", "run", "jump", "turn", "squat", "sit", "wave", "clap")
 
 COMMON = ["--config.train.progress=False", "--config.train.log_every=6", "--config.train.eval_every=6",
           "--config.train.checkpoint_every=6"]
@@ -72,7 +76,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         corpus = tmp / "corpus"
-        build_starter_corpus(corpus, seed=3, size=48, transitions=0, deepmimic=False, progress=False)
+        build_starter_corpus(corpus, seed=3, per_family=5, per_pair=0, transitions=0, deepmimic=False,
+                             families=CORPUS_FAMILIES, progress=False)
         vqvae = tmp / "vqvae_one"
         for stage in ("vqvae", "t2m", "evaluator"):
             one, two = tmp / f"{stage}_one", tmp / f"{stage}_two"

@@ -4,10 +4,11 @@
         [--seeds=0,1] [--out=experiments/results/text_following.md] [--corpus=data/starter] [--method=concat]
 
 Every stream of the prompt file is generated once per seed as one continuous motion
-(`t2lm_jax.generate.Generator.generate`, default model: the bundled demo model) and each sentence's segment is judged by the family detectors of
-`t2lm_jax.eval.families` (tolerances in its docstring). Before anything is generated the prompts are checked
-against the captions of `--corpus`/texts/: a prompt identical to a corpus caption (case and punctuation ignored)
-is an error, since the set is meant to be held out. Writes the markdown report to --out and the full per-sentence
+(`t2lm_jax.generate.Generator.generate`, default model: the bundled demo model) and each sentence's segment is
+judged by the family detectors (`t2lm_jax.eval.text_following`; tolerances in the docstring of
+`t2lm_jax.eval.families`). Before anything is generated the prompts are checked against the captions of
+`--corpus`/texts/: a prompt identical to a corpus caption (case and punctuation ignored) is an error, since the
+set is meant to be held out. Writes the markdown report to --out and the full per-sentence
 results (measurements included) to the .json beside it, and prints the report.
 """
 
@@ -21,7 +22,9 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.eval import families
+from t2lm_jax.eval.text_following import (corpus_caption_clashes, load_prompt_streams, text_following,
+                                           text_following_markdown, to_json_text)
+from t2lm_jax.files import write_text_atomic
 
 DEFAULT_PROMPTS = Path("experiments/text_following/heldout.json")
 DEFAULT_OUT = Path("experiments/results/text_following.md")
@@ -52,9 +55,9 @@ def main(argv: Optional[Sequence[str]] = None) -> str:
     seeds = parse_seeds(args.seeds)
     if args.out.suffix != ".md":
         raise T2LMError(f"--out must be a .md file, got {args.out}")
-    streams = families.load_prompt_streams(args.prompts)
+    streams = load_prompt_streams(args.prompts)
     if args.corpus_check:
-        clashes = families.corpus_caption_clashes(streams, args.corpus)
+        clashes = corpus_caption_clashes(streams, args.corpus)
         if clashes:
             listed = "; ".join(f"{text!r} = a caption of {motion_id}" for text, motion_id in clashes[:5])
             raise T2LMError(f"{args.prompts}: {len(clashes)} prompt(s) identical to a caption of {args.corpus}: "
@@ -64,7 +67,7 @@ def main(argv: Optional[Sequence[str]] = None) -> str:
 
     started = time.perf_counter()
     generator = Generator.load(args.model, method=args.method)
-    results = families.text_following(generator, streams, seeds=seeds, progress=True)
+    results = text_following(generator, streams, seeds=seeds, progress=True)
     seconds = time.perf_counter() - started
     command = "python3 experiments/text_following.py " + " ".join(
         shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
@@ -75,11 +78,11 @@ def main(argv: Optional[Sequence[str]] = None) -> str:
               f"({sum(len(s.items) for s in streams)} sentences in {len(streams)} streams); "
               + (f"checked against the captions of {args.corpus}: no prompt repeats one; " if args.corpus_check else "")
               + f"{seconds:.0f} s.\n\n")
-    report = families.text_following_markdown(results, title="Text following by family")
+    report = text_following_markdown(results, title="Text following by family")
     title, _, rest = report.partition("\n\n")
     text = f"{title}\n\n{header}{rest}"
-    families.write_text_atomic(args.out.with_suffix(".json"), families.to_json_text(results))
-    families.write_text_atomic(args.out, text)
+    write_text_atomic(args.out.with_suffix(".json"), to_json_text(results))
+    write_text_atomic(args.out, text)
     print(text)
     return text
 

@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from t2lm_jax.configs import t2m as t2m_configs  # noqa: E402
-from t2lm_jax.eval import families  # noqa: E402
+from t2lm_jax.eval.text_following import load_prompt_streams, text_following, text_following_summary  # noqa: E402
 from t2lm_jax.generate import Generator  # noqa: E402
 from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402
 from t2lm_jax.train.text2code import export_model  # noqa: E402
@@ -68,13 +68,13 @@ def main() -> None:
     config.train.total_steps = args.steps
     train_and_evaluate(config, work / "t2m_pooled")
     train_seconds = time.perf_counter() - started
-    streams = families.load_prompt_streams(HELDOUT)
+    streams = load_prompt_streams(HELDOUT)
     rows, details = [], []
     for name, run in (("pooled embedding only (tokens 0, the paper)", work / "t2m_pooled"),
                       ("pooled + 32 token states (the demo model)", demo / "t2m")):
         folder = export_model(run, work / f"model_{run.name}", step=args.steps, overwrite=True)
-        results = families.text_following(Generator.load(folder), streams, seeds=(0, 1))
-        summary = families.text_following_summary(results)
+        results = text_following(Generator.load(folder), streams, seeds=(0, 1))
+        summary = text_following_summary(results)
         rows.append(_row(name, summary))
         details.append((name, summary))
     from t2lm_jax.text.select import load_text_backbone

@@ -9,7 +9,7 @@ t2lm_jax/assets/demo_model (what `t2lm generate` uses without --model), and writ
 experiments/results/demo_model.md with the wall times, the final validation metrics, the size of the model
 folder, the per-family reconstruction of the exported VQ-VAE on the validation split
 (`t2lm_jax.eval.reconstruction`) and the text-following pass rates on the held-out prompts
-(`t2lm_jax.eval.families`, experiments/text_following/heldout.json; the full report goes to
+(`t2lm_jax.eval.text_following`, experiments/text_following/heldout.json; the full report goes to
 experiments/results/text_following.md). Both runs resume from their workdirs if interrupted.
 """
 
@@ -27,8 +27,16 @@ sys.path.insert(0, str(REPO))
 from t2lm_jax.configs import t2m as t2m_configs  # noqa: E402
 from t2lm_jax.configs import vqvae as vqvae_configs  # noqa: E402
 from t2lm_jax.errors import T2LMError  # noqa: E402
-from t2lm_jax.eval import families  # noqa: E402
+from t2lm_jax.eval.text_following import (  # noqa: E402
+    corpus_caption_clashes,
+    load_prompt_streams,
+    text_following,
+    text_following_markdown,
+    text_following_summary,
+    to_json_text,
+)
 from t2lm_jax.eval.reconstruction import family_reconstruction, reconstruction_markdown  # noqa: E402
+from t2lm_jax.files import write_text_atomic  # noqa: E402
 from t2lm_jax.generate import Generator  # noqa: E402
 from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402
 from t2lm_jax.train.text2code import export_model  # noqa: E402
@@ -134,16 +142,16 @@ def main() -> None:
     rows = family_reconstruction(generator.model, args.data, "val")
     lines += ["## Per-family reconstruction (VQ-VAE, validation split, whole motions, mm)", "",
               reconstruction_markdown(rows), ""]
-    streams = families.load_prompt_streams(HELDOUT)
-    clashes = families.corpus_caption_clashes(streams, args.data)
+    streams = load_prompt_streams(HELDOUT)
+    clashes = corpus_caption_clashes(streams, args.data)
     if clashes:
         raise SystemExit(f"{HELDOUT}: prompts identical to captions of {args.data}: {clashes[:5]}")
-    results = families.text_following(generator, streams, seeds=(0, 1))
+    results = text_following(generator, streams, seeds=(0, 1))
     results.update(model=str(out), prompts=str(HELDOUT.relative_to(REPO)))
-    report = families.text_following_markdown(results, title="Text following by family")
-    families.write_text_atomic(Path(args.following), report)
-    families.write_text_atomic(Path(args.following).with_suffix(".json"), families.to_json_text(results))
-    summary = families.text_following_summary(results)
+    report = text_following_markdown(results, title="Text following by family")
+    write_text_atomic(Path(args.following), report)
+    write_text_atomic(Path(args.following).with_suffix(".json"), to_json_text(results))
+    summary = text_following_summary(results)
     lines += ["## Text following (held-out prompts, seeds 0 and 1)", "",
               f"{sum(len(s.items) for s in streams)} sentences in {len(streams)} streams of "
               f"`experiments/text_following/heldout.json` (none repeats a corpus caption); full report with every "

@@ -64,7 +64,13 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
                       "(--input, --captions)."),
     "captions": partial(flags.DEFINE_string, "captions", None, "prepare --source=bvh: a file of 'ID#caption' "
                         "lines (ID: a BVH file's name without .bvh) or a HumanML3D texts/ folder."),
-    "size": partial(flags.DEFINE_integer, "size", None, "Procedural motions in the starter corpus; default 3000."),
+    "per_family": partial(flags.DEFINE_integer, "per_family", None, "Starter corpus: motions of each family per "
+                          "unit of its weight (walk counts twice); default 150."),
+    "per_pair": partial(flags.DEFINE_integer, "per_pair", None, "Starter corpus: composed motions of each "
+                        "(lower-body, upper-body) pair, 0 for none; default 16 (a held-out pair gets 10, in the split "
+                        "heldout_pairs only)."),
+    "families": partial(flags.DEFINE_list, "families", None, "Starter corpus: only these families (and the "
+                        "compositions of their pairs); default all."),
     "transitions": partial(flags.DEFINE_integer, "transitions", None, "Multi-action reference sequences in the "
                            "starter corpus; default 32."),
     "clips": partial(flags.DEFINE_list, "clips", "", "Only these clips (--source=deepmimic); default all."),
@@ -149,11 +155,14 @@ def _only_for(flag_values: flags.FlagValues, source: str, names: Sequence[str]) 
             raise T2LMError(f"--{name} applies to --source={source} only (got --source={flag_values.source})")
 
 
+STARTER_FLAGS = ["seed", "per_family", "per_pair", "families", "transitions"]
+
+
 def cmd_prepare(flag_values: flags.FlagValues) -> None:
     """Write a HumanML3D-layout dataset folder and print its summary.
 
     --source=starter (the default): the starter corpus of procedural motions, DeepMimic clips and multi-action
-    transition references (--size, --seed, --transitions); --source=deepmimic: only the DeepMimic clips shipped
+    transition references (--per_family, --per_pair, --families, --seed, --transitions); --source=deepmimic: only the DeepMimic clips shipped
     with pybullet (--clips, --mirror); --source=bvh --input=DIR --captions=FILE: the BVH files of DIR (any
     humanoid convention; files that cannot be read are listed with the reason) with their captions.
     """
@@ -161,7 +170,7 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
     if flag_values.source != "bvh":
         _only_for(flag_values, "bvh", ["input", "captions"])
     if flag_values.source == "bvh":
-        _only_for(flag_values, "starter", ["seed", "size", "transitions"])
+        _only_for(flag_values, "starter", STARTER_FLAGS)
         _only_for(flag_values, "deepmimic", ["clips"])
         from t2lm_jax.data.mocap_folder import build_bvh_folder
 
@@ -170,7 +179,7 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
         print(summary.table())
         return
     if flag_values.source == "deepmimic":
-        _only_for(flag_values, "starter", ["seed", "size", "transitions"])
+        _only_for(flag_values, "starter", STARTER_FLAGS)
         from t2lm_jax.data.mocap_folder import build_deepmimic_folder
 
         summary = build_deepmimic_folder(out, clips=flag_values.clips or None, mirror=flag_values.mirror,
@@ -180,10 +189,12 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
     _only_for(flag_values, "deepmimic", ["clips", "mirror"])
     from t2lm_jax import corpus
 
-    size = corpus.DEFAULT_SIZE if flag_values.size is None else flag_values.size
+    per_family = corpus.DEFAULT_PER_FAMILY if flag_values.per_family is None else flag_values.per_family
+    per_pair = corpus.DEFAULT_PER_PAIR if flag_values.per_pair is None else flag_values.per_pair
     transitions = corpus.DEFAULT_TRANSITIONS if flag_values.transitions is None else flag_values.transitions
-    summary = corpus.build_starter_corpus(out, seed=flag_values.seed, size=size, transitions=transitions,
-                                          overwrite=flag_values.overwrite)
+    summary = corpus.build_starter_corpus(out, seed=flag_values.seed, per_family=per_family, per_pair=per_pair,
+                                          transitions=transitions, overwrite=flag_values.overwrite,
+                                          families=flag_values.families)
     print(summary.table())
 
 
@@ -484,6 +495,8 @@ def _sampling(flag_values: flags.FlagValues):
 def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
     """--protocol=families: text following of --prompts and/or, with --data, the detectors' calibration."""
     from t2lm_jax.eval import families
+    from t2lm_jax.eval.text_following import (check_stream_lengths, load_prompt_streams, text_following,
+                                               text_following_markdown, text_following_summary, to_json_text)
 
     out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")
     for name in ("evaluator", "evaluator_checkpoint", "glove", "evaluator_meta"):
@@ -498,7 +511,7 @@ def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
         for name in ("model", "seeds"):
             if flag_values[name].present:
                 raise T2LMError(f"--{name} applies to the text-following run, which needs --prompts")
-    streams = families.load_prompt_streams(prompts) if prompts else None
+    streams = load_prompt_streams(prompts) if prompts else None
     seeds = _seeds(flag_values)
     sampling = _sampling(flag_values)
     generator = None
@@ -507,23 +520,29 @@ def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
 
         generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method,
                                    blend_frames=flag_values.blend_frames)
-        families.check_stream_lengths(generator, streams)
+        check_stream_lengths(generator, streams)
     split = flag_values.split if flag_values["split"].present else "test"
-    calibration = families.calibrate(data, split) if data else None
+    sources = families.split_sources(data, split) if data else set()
+    if data and not sources & {"procedural", "composition"}:
+        raise T2LMError(f"--split={split}: {data} has no procedural or composed motions in that split")
+    calibration = families.calibrate(data, split) if "procedural" in sources else None
+    compositions = families.calibrate_compositions(data, split) if "composition" in sources else None
     results, parts = None, []
     if streams is not None:
-        results = families.text_following(generator, streams, seeds=seeds)
+        results = text_following(generator, streams, seeds=seeds)
         results.update(model=flag_values.model or "bundled demo model", prompts=prompts)
-        parts.append(families.text_following_markdown(
+        parts.append(text_following_markdown(
             results, title=f"Text following of {results['model']} on {prompts}"))
     if calibration is not None:
         parts.append(families.calibration_markdown(calibration))
+    if compositions is not None:
+        parts.append(families.composition_calibration_markdown(compositions))
     with staged_folder(out, flag_values.overwrite, what="--out") as staging:
-        payload = {"text_following": results, "calibration": calibration}
-        (staging / "results.json").write_text(families.to_json_text(payload))
+        payload = {"text_following": results, "calibration": calibration, "compositions": compositions}
+        (staging / "results.json").write_text(to_json_text(payload))
         (staging / "results.md").write_text("\n".join(parts))
     if results is not None:
-        summary = families.text_following_summary(results)
+        summary = text_following_summary(results)
         for seed in seeds:
             passed, total = summary["overall"][str(seed)]
             print(f"seed {seed}: {passed}/{total} sentences followed ({100 * passed / total:.0f} %)")
@@ -532,6 +551,10 @@ def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
         recalls = [rows[f]["recall"] for f in rows if rows[f]["motions"]]
         print(f"calibration on {data} ({split}): {calibration['motions']} motions, lowest family recall "
               f"{100 * min(recalls):.1f} %")
+    if compositions is not None:
+        both = sum(row["both"] for row in compositions["pairs"].values())
+        print(f"compositions of {data} ({split}): {compositions['motions']} motions, both parts detected with their "
+              f"attributes in {both} ({100 * both / compositions['motions']:.1f} %)")
     print(f"wrote {out / 'results.md'} and {out / 'results.json'}")
 
 
@@ -541,7 +564,7 @@ def cmd_evaluate(flag_values: flags.FlagValues) -> None:
     --model=DIR (default the demo model) with an evaluator folder (--evaluator=DIR, from `t2lm train
     --config=evaluator`, or 'starter') or the official one (--evaluator_checkpoint=finest.tar --glove=DIR
     --evaluator_meta=DIR) on --data=DIR --split=test; writes --out=DIR/results.md and results.json.
-    --protocol=families --prompts=FILE [--seeds=0,1]: the text-following protocol (t2lm_jax.eval.families:
+    --protocol=families --prompts=FILE [--seeds=0,1]: the text-following protocol (t2lm_jax.eval.text_following:
     every prompt stream generated per seed, each sentence judged by the family detectors); with --data=DIR
     also the detectors' calibration on its --split.
     """
@@ -602,7 +625,7 @@ COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepar
                                                            "edit": cmd_edit, "render": cmd_render,
                                                            "evaluate": cmd_evaluate}
 COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
-    "prepare": ("out", "overwrite", "source", "seed", "size", "transitions", "clips", "mirror", "input", "in",
+    "prepare": ("out", "overwrite", "source", "seed", "per_family", "per_pair", "families", "transitions", "clips", "mirror", "input", "in",
                 "captions"),
     "info": ("data", "split", "min_motion_len", "bvh"),
     "train": ("config", "workdir", "coordinator_address", "num_processes", "process_id"),

@@ -12,8 +12,10 @@ import pytest
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.corpus import build as sc
 from t2lm_jax.corpus import captions as caps
+from t2lm_jax.corpus import phrasing
+from t2lm_jax.corpus.actions import registry
 from t2lm_jax.corpus.body import ActionSample, Body
-from test_starter_corpus import COUNT_WORDS, SIDE_WORDS, expected_words, grid_params, parse_angle  # noqa: F401
+from test_starter_corpus import COUNT_WORDS, GRID, SIDE_WORDS, expected_words, grid_params, parse_angle  # noqa: F401
 
 SIDE_KEYS = ("side", "hand", "foot", "leg", "arms", "turn_side")
 SIDED_FAMILIES = ("walk", "walk_sideways", "run", "turn", "side_step", "hop", "wave", "raise_arms", "punch", "kick",
@@ -83,7 +85,7 @@ def mirror_params(params):
 def sample_params():
     """(family, params) over the test grid and random draws."""
     r = np.random.default_rng(7)
-    for family in caps.FAMILY_TEMPLATES:
+    for family in GRID:
         for params in grid_params(family):
             yield family, params
         for _ in range(30):
@@ -94,7 +96,7 @@ def sample_params():
 # Reading a caption back
 # ----------------------------------------------------------------------------------------------------
 
-NUMBERS = {w: i for i, w in enumerate(caps._ONES) if i} | {w: 10 * i for i, w in enumerate(caps._TENS) if w != "_"}
+NUMBERS = {w: i for i, w in enumerate(phrasing.ONES) if i} | {w: 10 * i for i, w in enumerate(phrasing.TENS) if w != "_"}
 ACTION_NOUNS = {"jump", "jumps", "leap", "leaps", "hop", "hops", "squat", "squats", "bend", "bends", "clap", "claps",
                 "punch", "punches", "kick", "kicks", "bow", "bows", "wave", "waves", "step", "steps", "sidestep",
                 "sidesteps"}
@@ -151,7 +153,7 @@ def check_states_params(family, params, caption):
     """What a reader takes from `caption` agrees with `params` (and says the parameters that matter)."""
     text = caption.caption
     message = (family, params, text)
-    assert {t.rpartition("/")[0] for t in caption.tokens} & caps.FAMILY_KEYWORDS[family], message
+    assert {t.rpartition("/")[0] for t in caption.tokens} & registry()[family].KEYWORDS, message
     present = set(words(text))
     for group in expected_words(family, params):
         assert present & group, message + (group,)
@@ -175,7 +177,7 @@ def check_states_params(family, params, caption):
             assert parse_angle(text) == deg, message
     if params.get("path") == "circle":
         assert "full" not in present or params["turn_deg"] >= 340, message  # "a full circle" only if it is one
-    assert len(caption.tokens) <= caps.MAX_CAPTION_WORDS, message
+    assert len(caption.tokens) <= phrasing.MAX_CAPTION_WORDS, message
 
 
 def test_the_reader_reads_counts_and_angles():
@@ -198,16 +200,16 @@ def test_the_reader_reads_counts_and_angles():
 def test_every_template_renders_in_every_form_for_random_params():
     for family, params in sample_params():
         for seed in range(4):
-            phrasings = caps.FAMILY_TEMPLATES[family](dict(params), np.random.default_rng(seed))
+            phrasings = registry()[family].phrasings(dict(params), np.random.default_rng(seed))
             for template in phrasings.sentences:
                 for form in ("subject", "pronoun", "imperative"):
-                    caption = caps.tag(caps.render(template, form, np.random.default_rng(seed)))
+                    caption = phrasing.tag(phrasing.render(template, form, np.random.default_rng(seed)))
                     assert len(caption.tokens) == len(caption.caption.split())
             for template in phrasings.phrases:
-                caps.tag(caps.render(template, "phrase", np.random.default_rng(seed)))
+                phrasing.tag(phrasing.render(template, "phrase", np.random.default_rng(seed)))
             starts, ends = caps.frames_for(family, params)
             for frame in starts + ends:
-                caps.tag(frame)
+                phrasing.tag(frame)
 
 
 def test_every_caption_states_its_params():
@@ -226,18 +228,18 @@ def test_a_wrong_caption_is_caught():
     for text in ("a person waves the right hand three times", "a person waves the left hand twice",
                  "a person waves three times", "a person waves the left hand several times"):
         with pytest.raises(AssertionError):
-            check_states_params("wave", wave, caps.tag(text))
-    check_states_params("wave", wave, caps.tag("a person waves the left hand three times"))
+            check_states_params("wave", wave, phrasing.tag(text))
+    check_states_params("wave", wave, phrasing.tag("a person waves the left hand three times"))
     with pytest.raises(AssertionError):
-        check_states_params("turn", {"side": "right", "angle_deg": 180}, caps.tag("someone makes a quarter turn clockwise"))
+        check_states_params("turn", {"side": "right", "angle_deg": 180}, phrasing.tag("someone makes a quarter turn clockwise"))
     with pytest.raises(AssertionError):
-        check_states_params("turn", {"side": "right", "angle_deg": 90}, caps.tag("someone turns counterclockwise"))
+        check_states_params("turn", {"side": "right", "angle_deg": 90}, phrasing.tag("someone turns counterclockwise"))
 
 
 def subject_of(caption):
     """The subject a caption starts with (or has after its first comma), or None."""
     text = caption.caption
-    subjects = sorted(list(caps.SUBJECTS) + list(caps.PRONOUNS), key=len, reverse=True)
+    subjects = sorted(list(phrasing.SUBJECTS) + list(phrasing.PRONOUNS), key=len, reverse=True)
     for start in [0] + [m.end() + 1 for m in re.finditer(",", text)][:1]:
         for subject in subjects:
             if text[start:].startswith(subject + " "):
@@ -247,7 +249,7 @@ def subject_of(caption):
 
 def finite_third_person(caption):
     return [t for t, w in zip(caption.tokens, caption.caption.rstrip(".").replace(",", "").split())
-            if w.lower() in caps.THIRD_PERSON and t.endswith("/VERB")]
+            if w.lower() in phrasing.third_person() and t.endswith("/VERB")]
 
 
 def test_forms_come_in_fixed_proportions_with_verb_agreement():
@@ -259,7 +261,7 @@ def test_forms_come_in_fixed_proportions_with_verb_agreement():
             subject = subject_of(caption)
             form = caps.CAPTION_FORMS[slot]
             if form in ("subject", "pronoun"):
-                assert subject in (caps.SUBJECTS if form == "subject" else caps.PRONOUNS), caption
+                assert subject in (phrasing.SUBJECTS if form == "subject" else phrasing.PRONOUNS), caption
             elif form == "imperative":
                 assert subject is None, caption
             elif form == "phrase":
@@ -291,7 +293,7 @@ def test_imperatives_and_plural_subjects_agree():
     texts = {c.caption for seed in range(60) for c in caps.captions_for(wave, np.random.default_rng(seed))}
     assert any(t.startswith("they wave") for t in texts) and any(t.startswith("wave your right hand") for t in texts)
     assert any(t.startswith(("he waves", "she waves")) for t in texts)
-    caption = caps.tag(caps.render("{subj} waves {poss} right/ADJ hand twice, then turns left/ADV", "imperative",
+    caption = phrasing.tag(phrasing.render("{subj} waves {poss} right/ADJ hand twice, then turns left/ADV", "imperative",
                                    np.random.default_rng(0)))
     assert caption.caption in ("wave your right hand twice, then turn left.", "wave the right hand twice, then turn left.")
     assert caption.tokens[0] == "wave/VERB" and "turn/VERB" in caption.tokens
@@ -334,25 +336,28 @@ def test_captions_are_deterministic_for_a_seed():
         assert first == caps.captions_for(sample, np.random.default_rng([4, 2, 1]))
         assert caps.captions_for(sample, np.random.default_rng(1), count=3) == caps.captions_for(
             sample, np.random.default_rng(1))[:3]
-    generated = sc.generate_procedural(3, 11)
-    assert generated.captions == sc.generate_procedural(3, 11).captions
-    assert generated.captions != sc.generate_procedural(4, 11).captions
+    generated = sc.generate_procedural(3, "clap", 11)
+    assert generated.captions == sc.generate_procedural(3, "clap", 11).captions
+    assert generated.captions != sc.generate_procedural(4, "clap", 11).captions
+    assert generated.captions != sc.generate_procedural(3, "clap", 12).captions
 
 
 def test_vocabulary_over_400_motions(capsys):
-    registry = sc._registry(None)
-    cycle = sc.family_cycle(list(registry))
+    # The families this file was written with (GRID), 24 per unit of weight: 408 motions, walk twice as many.
+    actions = {name: registry()[name] for name in GRID}
+    jobs = sc.procedural_jobs(actions, per_family=24, per_pair=0)
+    assert len(jobs) == 17 * 24
     vocabulary, lemmas, texts = set(), set(), set()
-    for index in range(400):  # generate_procedural's streams, without realising the joints
-        rng = np.random.default_rng([0, index])
+    for _, family, k in jobs:  # generate_procedural's streams, without realising the joints
+        rng = np.random.default_rng([0, sc.stream_of(family), k])
         body = Body.sample(rng)
-        sample = registry[cycle[index % len(cycle)]](rng, body)
-        for caption in caps.captions_for(sample, np.random.default_rng([0, index, 1])):
+        sample = actions[family].generate(rng, body)
+        for caption in caps.captions_for(sample, np.random.default_rng([0, sc.stream_of(family), k, 1])):
             vocabulary.update(words(caption.caption))
             lemmas.update(t.rpartition("/")[0] for t in caption.tokens)
             texts.add(caption.caption)
     with capsys.disabled():
-        print(f"\n400 procedural motions: {len(vocabulary)} distinct caption words, {len(lemmas)} distinct "
+        print(f"\n{len(jobs)} procedural motions: {len(vocabulary)} distinct caption words, {len(lemmas)} distinct "
               f"lemmas, {len(texts)} distinct captions (before the paraphrases: 205 words, 174 lemmas, 1133)")
     assert len(vocabulary) >= 330 and len(lemmas) >= 240 and len(texts) >= 2200
 
@@ -418,7 +423,7 @@ def test_mirrored_text_and_tokens_stay_in_step():
             text_words = mirrored.caption.rstrip(".").replace(",", "").split()
             assert len(text_words) == len(mirrored.tokens)
             for word, token in zip(text_words, mirrored.tokens):
-                lemma, allowed = caps.LEXICON[word.lower()]
+                lemma, allowed = phrasing.lexicon()[word.lower()]
                 assert token.rpartition("/")[0] == lemma and token.rpartition("/")[2] in allowed, (mirrored, word)
 
 
@@ -426,16 +431,16 @@ SIDE_PATTERN = re.compile(r"left|right|clockwise")
 
 
 def test_every_side_word_of_the_lexicon_is_swapped():
-    side_words_ = [w for w in caps.LEXICON if SIDE_PATTERN.search(w)]
+    side_words_ = [w for w in phrasing.lexicon() if SIDE_PATTERN.search(w)]
     assert {"left", "right", "leftward", "rightward", "clockwise", "counterclockwise"} <= set(side_words_)
-    for word, (lemma, tags) in caps.LEXICON.items():
+    for word, (lemma, tags) in phrasing.lexicon().items():
         caption = hml.Caption(word, tuple(f"{lemma}/{tag}" for tag in tags))
         mirrored = caption.mirrored()
         if word in side_words_:
             partner = mirrored.caption
-            assert partner != word and partner in caps.LEXICON, word
-            assert caps.LEXICON[partner][1] == tags, word
-            assert mirrored.tokens == tuple(f"{caps.LEXICON[partner][0]}/{tag}" for tag in tags), word
+            assert partner != word and partner in phrasing.lexicon(), word
+            assert phrasing.lexicon()[partner][1] == tags, word
+            assert mirrored.tokens == tuple(f"{phrasing.lexicon()[partner][0]}/{tag}" for tag in tags), word
         else:
             assert mirrored == caption, word
     # Every word a caption uses that names a side is one of those.
@@ -444,3 +449,145 @@ def test_every_side_word_of_the_lexicon_is_swapped():
         for caption in caps.captions_for(ActionSample(family, params, None), np.random.default_rng(1)):
             used.update(w for w in words(caption.caption) if SIDE_PATTERN.search(w))
     assert used <= set(side_words_) and {"leftward", "counterclockwise"} <= used
+
+
+# ----------------------------------------------------------------------------------------------------
+# Gerunds and parts (compositions: t2lm_jax/corpus/compose.py)
+# ----------------------------------------------------------------------------------------------------
+
+GERUND_FAMILIES = ("walk", "run", "walk_sideways", "side_step", "turn", "squat", "sit", "wave", "clap", "raise_arms",
+                   "punch")
+COMPOSED_LOWER = ("walk", "run", "walk_sideways", "side_step", "turn", "squat", "sit")
+COMPOSED_UPPER = ("wave", "clap", "raise_arms", "punch")
+MAX_GERUND_WORDS = 8
+
+
+def seeded_sample(family, seed):
+    return registry()[family].generate(np.random.default_rng([seed]), Body.sample(np.random.default_rng([seed, 1])))
+
+
+def check_gerund_states_params(family, params, caption):
+    """A gerund says what the captions say (`check_states_params`, with words or lemmas: "strolling" is a slow
+    walk, "sprinting" a sprint), in at most MAX_GERUND_WORDS words."""
+    text = caption.caption
+    message = (family, params, text)
+    lemmas_ = {t.rpartition("/")[0] for t in caption.tokens}
+    assert lemmas_ & registry()[family].KEYWORDS, message
+    present = set(words(text)) | lemmas_
+    for group in expected_words(family, params):
+        assert present & group, message + (group,)
+    sides = [params.get(k) for k in SIDE_KEYS if params.get(k) is not None]
+    if any(s in ("left", "right") for s in sides):
+        assert side_words(text) == {s for s in sides if s in ("left", "right")}, message
+    elif "alternate" in sides:
+        assert side_words(text) in (set(), {"left", "right"}), message
+    else:
+        assert not side_words(text), message
+    counts = stated_counts(text)
+    key = COUNT_KEY.get(family) or OPTIONAL_COUNT_KEY.get(family)
+    if key:
+        for values in counts:
+            assert params[key] in values, message + (counts,)
+        if family in COUNT_KEY and not (family == "raise_arms" and params["count"] == 1):
+            assert counts, message
+    if family == "turn" or params.get("path") == "turn":
+        assert parse_angle(text) == (params.get("angle_deg") or params["turn_deg"]), message
+    if params.get("path") == "circle":
+        assert "full" not in present or params["turn_deg"] >= 340, message
+    assert len(caption.tokens) <= MAX_GERUND_WORDS, message
+
+
+def test_gerunds_render_and_state_their_params():
+    for family in GERUND_FAMILIES:
+        module = registry()[family]
+        for seed in range(30):
+            params = seeded_sample(family, seed).params
+            gerunds = module.gerunds(dict(params), np.random.default_rng(seed))
+            assert len(set(gerunds)) >= 4, (family, params, gerunds)
+            for gerund in gerunds:
+                assert "{subj}" not in gerund and "{own}" not in gerund, (family, gerund)
+                caption = phrasing.tag(phrasing.render(gerund, "phrase", np.random.default_rng(seed)))
+                check_gerund_states_params(family, params, caption)
+                for form in ("subject", "pronoun", "imperative"):
+                    phrasing.tag(phrasing.render(gerund, form, np.random.default_rng(seed)))
+
+
+def test_a_wrong_gerund_is_caught():
+    for family, params, text in (("wave", {"hand": "left", "count": 3}, "waving the right hand three times"),
+                                 ("wave", {"hand": "left", "count": 3}, "waving the left hand twice"),
+                                 ("walk", {"direction": "forward", "speed": "slow", "path": "straight",
+                                           "turn_side": None, "turn_deg": 0, "steps": 5}, "walking forward quickly"),
+                                 ("turn", {"side": "left", "angle_deg": 180}, "making a quarter turn to the left"),
+                                 ("squat", {"count": 2, "depth": "deep", "arms": "down"},
+                                  "squatting halfway twice"),
+                                 ("clap", {"count": 4, "position": "front"}, "clapping above the head four times")):
+        with pytest.raises(AssertionError):
+            check_gerund_states_params(family, params, phrasing.tag(text))
+
+
+def test_gerunds_of_mirrored_params_are_mirrored():
+    checked = 0
+    for family in GERUND_FAMILIES:
+        module = registry()[family]
+        for seed in range(30):
+            params = seeded_sample(family, seed).params
+            if not has_side(params):
+                continue
+            mirrored_params = mirror_params(params)
+            gerunds = module.gerunds(dict(params), np.random.default_rng(seed))
+            mirrored = module.gerunds(dict(mirrored_params), np.random.default_rng(seed))
+            assert len(gerunds) == len(mirrored), (family, params)
+            for before, after in zip(gerunds, mirrored):
+                for form in ("phrase", "subject"):
+                    caption = phrasing.tag(phrasing.render(before, form, np.random.default_rng(seed)))
+                    assert caption.mirrored() == phrasing.tag(phrasing.render(after, form, np.random.default_rng(seed)))
+                check_gerund_states_params(family, mirrored_params,
+                                           phrasing.tag(phrasing.render(after, "phrase", np.random.default_rng(seed))))
+            checked += 1
+    assert checked > 150
+
+
+def test_parts_of_the_upper_families():
+    arms = frozenset({"left_arm", "right_arm"})
+    parts = {name: registry()[name].parts for name in COMPOSED_UPPER}
+    assert parts["wave"]({"hand": "left", "count": 2}) == {"left_arm"}
+    assert parts["wave"]({"hand": "right", "count": 3}) == {"right_arm"}
+    assert parts["wave"]({"hand": "both", "count": 2}) == arms
+    assert parts["clap"]({"count": 3, "position": "front"}) == arms
+    assert parts["raise_arms"]({"arms": "left", "direction": "up", "count": 1}) == {"left_arm"}
+    assert parts["raise_arms"]({"arms": "right", "direction": "forward", "count": 2}) == {"right_arm"}
+    assert parts["raise_arms"]({"arms": "both", "direction": "sideways", "count": 1}) == arms
+    # a punch brings both fists up into the guard, whichever hand strikes
+    for hand in ("left", "right", "alternate"):
+        assert parts["punch"]({"hand": hand, "count": 2}) == arms
+    for name in COMPOSED_UPPER:
+        for seed in range(30):
+            sample = seeded_sample(name, seed)
+            got = parts[name](dict(sample.params))
+            assert isinstance(got, frozenset) and got and got <= {"left_arm", "right_arm", "head"}
+            # the parts named are the ones the motion moves, and the others stay still
+            from t2lm_jax.corpus.compose import part_weight
+
+            for part in ("left_arm", "right_arm", "head"):
+                moved = part_weight(sample.track, part).max() > 0.5
+                if part in got:
+                    assert moved, (name, sample.params, part)
+                elif part != "head":
+                    assert not moved, (name, sample.params, part)
+
+
+def test_composition_captions_of_every_lower_and_upper_pair():
+    from t2lm_jax.corpus.compose import composition_captions
+
+    samples = {name: [seeded_sample(name, seed) for seed in range(10)] for name in COMPOSED_LOWER + COMPOSED_UPPER}
+    for lower in COMPOSED_LOWER:
+        for upper in COMPOSED_UPPER:
+            for k in range(10):
+                captions = composition_captions(samples[lower][k], samples[upper][k], registry()[lower],
+                                                registry()[upper], np.random.default_rng([k, 7]))
+                assert len(captions) == 6 and len({c.caption for c in captions}) == 6, (lower, upper)
+                for caption in captions:
+                    assert len(caption.tokens) <= phrasing.MAX_CAPTION_WORDS
+                    lemmas_ = {t.rpartition("/")[0] for t in caption.tokens}
+                    assert lemmas_ & registry()[lower].KEYWORDS and lemmas_ & registry()[upper].KEYWORDS, caption
+                    assert ",," not in caption.caption, caption

@@ -1,6 +1,7 @@
 """The `t2lm` entry point: prepare the starter corpus or a real-mocap folder, read it back, clear errors
 (exit 2, one line, nothing written), the help of the commands and of each command, and per-command flags."""
 
+import json
 import shlex
 from pathlib import Path
 
@@ -15,19 +16,58 @@ from t2lm_jax.motion import features_to_joints
 
 def test_prepare_starter_corpus_by_default(tmp_path, capsys):
     out = tmp_path / "starter"
-    assert cli.main(["t2lm", "prepare", f"--out={out}", "--size=20", "--transitions=2", "--seed=3"]) == 0
+    assert cli.main(["t2lm", "prepare", f"--out={out}", "--per_family=2", "--per_pair=1", "--families=walk,wave,clap",
+                     "--transitions=2", "--seed=3"]) == 0
     table = capsys.readouterr().out
-    for row in ("walk", "wave", "deepmimic", "transitions", "total", "hours"):
+    for row in ("walk", "wave", "clap", "compositions", "deepmimic", "transitions", "total", "hours"):
         assert row in table
+    assert "jump" not in table and "held-out pairs" not in table
     procedural = sorted(hml.read_split(out, "train") + hml.read_split(out, "val") + hml.read_split(out, "test"))
-    assert procedural == [f"sp_{i:06d}" for i in range(20)]
+    # weight x per_family motions of each family (walk: weight 2) and per_pair of each pair of them (none held out).
+    assert procedural == sorted(["sp_clap_0000", "sp_clap_0001", "sp_walk_0000", "sp_walk_0001", "sp_walk_0002",
+                                 "sp_walk_0003", "sp_wave_0000", "sp_wave_0001", "cp_walk-wave_0000",
+                                 "cp_walk-clap_0000"])
+    assert not (out / "heldout_pairs.txt").exists()
+    assert hml.read_split(out, "val") and hml.read_split(out, "test")
     assert hml.read_split(out, "transitions") == ["tr_000", "tr_001"]
     assert (out / "transitions.json").exists() and hml.read_split(out, "deepmimic")
+    metadata = json.loads((out / "metadata.json").read_text())
+    assert (metadata["seed"], metadata["per_family"], metadata["per_pair"]) == (3, 2, 1)
+    assert metadata["motions"]["cp_walk-wave_0000"]["family"] == "walk+wave"
     assert cli.main(["t2lm", "info", f"--data={out}", "--split=train"]) == 0
     assert "motions:" in capsys.readouterr().out
     # A second run needs --overwrite.
-    assert cli.main(["t2lm", "prepare", f"--out={out}", "--size=20"]) == 2
+    assert cli.main(["t2lm", "prepare", f"--out={out}", "--per_family=1", "--families=wave"]) == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_prepare_passes_the_starter_flags_to_the_build(tmp_path, monkeypatch, capsys):
+    """--per_family, --per_pair, --families, --seed, --transitions reach build_starter_corpus; left out, the
+    build's defaults (compositions included: t2lm_jax.corpus.build covers them)."""
+    from t2lm_jax import corpus
+
+    calls = []
+
+    class Summary:
+        def table(self):
+            return "the table"
+
+    def build(out, **kwargs):
+        calls.append((out, kwargs))
+        return Summary()
+
+    monkeypatch.setattr(corpus, "build_starter_corpus", build)
+    out = tmp_path / "starter"
+    assert cli.main(["t2lm", "prepare", f"--out={out}"]) == 0
+    assert cli.main(["t2lm", "prepare", f"--out={out}", "--per_family=7", "--per_pair=2", "--families=walk,wave",
+                     "--seed=5", "--transitions=0", "--overwrite"]) == 0
+    assert capsys.readouterr().out.splitlines() == ["the table", "the table"]
+    (first_out, first), (second_out, second) = calls
+    assert first_out == second_out == out
+    assert first == dict(seed=0, per_family=corpus.DEFAULT_PER_FAMILY, per_pair=corpus.DEFAULT_PER_PAIR,
+                         transitions=corpus.DEFAULT_TRANSITIONS, overwrite=False, families=None)
+    assert (corpus.DEFAULT_PER_FAMILY, corpus.DEFAULT_PER_PAIR) == (150, 16)
+    assert second == dict(seed=5, per_family=7, per_pair=2, transitions=0, overwrite=True, families=["walk", "wave"])
 
 
 def test_prepare_writes_a_readable_folder(tmp_path, capsys):
@@ -62,16 +102,24 @@ def test_prepare_writes_a_readable_folder(tmp_path, capsys):
         (["t2lm", "prepare"], "--out is required"),
         (["t2lm", "prepare", "--no-such-flag"], "no-such-flag"),
         (["t2lm", "prepare", "--source=deepmimic", "--out=OUT/moonwalk", "--clips=moonwalk"], "moonwalk"),
-        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=0"], "--size"),
-        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=-4"], "--size"),
-        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=many"], "size"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--per_family=0"], "--per_family"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--per_family=-4"], "--per_family"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--per_family=many"], "per_family"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--per_pair=-1"], "--per_pair"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--families=walk,moonwalk"], "unknown family 'moonwalk'"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--size=20"], "unknown flag --size"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "--seed=-1"], "--seed"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "--transitions=-2"], "--transitions"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=fbx"], "source"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=bvh"], "--input is required"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "--captions=c.txt"], "--captions applies to --source=bvh only"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "--clips=walk"], "--clips applies to --source=deepmimic"),
-        (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=deepmimic", "--size=10"], "--size applies to --source=starter"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=deepmimic", "--per_family=10"],
+         "--per_family applies to --source=starter"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=deepmimic", "--per_pair=2"],
+         "--per_pair applies to --source=starter"),
+        (["t2lm", "prepare", "--out=OUT/moonwalk", "--source=bvh", "--families=walk"],
+         "--families applies to --source=starter"),
         (["t2lm", "info", "--data=OUT/missing"], "missing"),
     ],
 )
@@ -83,7 +131,7 @@ def test_user_errors_exit_2_with_one_line(tmp_path, capsys, argv, message):
     assert not (tmp_path / "moonwalk").exists()
 
 
-@pytest.mark.parametrize("source_flags", [["--source=deepmimic", "--clips=walk"], ["--size=5"]])
+@pytest.mark.parametrize("source_flags", [["--source=deepmimic", "--clips=walk"], ["--per_family=1", "--families=wave"]])
 def test_prepare_refuses_a_non_empty_folder(tmp_path, capsys, source_flags):
     (tmp_path / "keep.txt").write_text("mine")
     assert cli.main(["t2lm", "prepare", f"--out={tmp_path}", *source_flags]) == 2

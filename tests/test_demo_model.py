@@ -12,6 +12,9 @@ from t2lm_jax.files import MANIFEST
 from t2lm_jax.generate import DEMO_MODEL_DIR, load_demo_model
 
 REPO = Path(__file__).resolve().parents[1]
+# The 16 families the bundled starter evaluator was trained on.
+STARTER_EVALUATOR_FAMILIES = ("bow", "clap", "hop", "jump", "kick", "punch", "raise_arms", "run", "side_step",
+                              "sit", "squat", "stretch", "turn", "walk", "walk_sideways", "wave")
 
 
 def readme_main_command() -> list[str]:
@@ -88,7 +91,10 @@ def test_bundled_starter_evaluator_matches_captions_to_their_motions(tmp_path):
     from t2lm_jax.evaluator.pretrained import STARTER_EVALUATOR_DIR, load_evaluator
 
     root = tmp_path / "starter"
-    build_starter_corpus(root, seed=11, size=64, transitions=0, deepmimic=False, progress=False)
+    # The 16 families the bundled evaluator was trained on (a fixed list: the corpus does not grow as families
+    # are added), 4 motions per unit of weight: 68 motions.
+    build_starter_corpus(root, seed=11, per_family=4, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=STARTER_EVALUATOR_FAMILIES)
     dataset = HumanML3DDataset(root, split="train", normalize=False)
     rng = np.random.default_rng(0)
     records = [dataset.get(i, rng) for i in range(32)]
@@ -113,7 +119,8 @@ README_EXPECTATIONS = {
 def test_readme_main_command_passes_the_family_detectors(tmp_path, capsys):
     """Every sentence of the README's main command, on seeds 0 and 1, is judged by the text-following detectors
     (t2lm_jax.eval.families) to do what it says, with its stated attributes."""
-    from t2lm_jax.eval.families import judge, judged_span
+    from t2lm_jax.eval.families import judge
+    from t2lm_jax.eval.text_following import judged_span
     from t2lm_jax.generate import Generator, Prompt
 
     argv = readme_main_command()

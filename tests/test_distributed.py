@@ -15,12 +15,15 @@ from t2lm_jax.train.distributed import launch_local
 
 REPO = Path(__file__).resolve().parents[1]
 RELATIVE = 1e-5  # the issue's bar; the runs differ only by the order of the cross-process sums
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added.
+CORPUS_FAMILIES = ("walk", "run", "jump", "turn", "squat", "sit", "wave", "clap")
 
 
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
     root = tmp_path_factory.mktemp("corpus") / "starter"
-    build_starter_corpus(root, seed=3, size=48, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=3, per_family=5, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)
     return root
 
 

@@ -24,6 +24,12 @@ from t2lm_jax.configs import vqvae as vqvae_configs
 from t2lm_jax.models.text2code import init_text2code, text2code_config
 from t2lm_jax.models.vqvae import VQVAE, VQVAEConfig
 
+# The corpora's families: fixed lists, so that the corpora do not grow as families are added; the bundled
+# starter evaluator was trained on the 16 families of STARTER_EVALUATOR_FAMILIES.
+CORPUS_FAMILIES = ("walk", "run", "jump", "turn", "squat", "sit", "wave", "clap")
+STARTER_EVALUATOR_FAMILIES = ("bow", "clap", "hop", "jump", "kick", "punch", "raise_arms", "run", "side_step",
+                              "sit", "squat", "stretch", "turn", "walk", "walk_sideways", "wave")
+
 
 class HashingBackbone:
     """Deterministic unit vectors per text (no model)."""
@@ -66,7 +72,8 @@ class LinearEvaluator:
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     root = tmp_path_factory.mktemp("protocol") / "starter"
-    build_starter_corpus(root, seed=9, size=48, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=9, per_family=6, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)  # 54 motions, 42 in train
     dataset = HumanML3DDataset(root, split="train", normalize=False)
     raw = HumanML3DDataset(root, split="train", normalize=True)
     section = {**vqvae_configs.get_config("tiny").model, "width": 32, "code_dim": 32}
@@ -175,7 +182,10 @@ def test_cli_evaluate_with_the_bundled_model_and_evaluator(tmp_path, capsys):
     from t2lm_jax import cli
 
     root = tmp_path / "starter"
-    build_starter_corpus(root, seed=4, size=340, transitions=0, deepmimic=False, progress=False)
+    # The families the bundled evaluator was trained on, 20 motions per unit of weight: 340 motions, 34 in test
+    # (2 of every family, 4 walks).
+    build_starter_corpus(root, seed=4, per_family=20, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=STARTER_EVALUATOR_FAMILIES)
     out = tmp_path / "report"
     code = cli.main(["t2lm", "evaluate", f"--data={root}", "--evaluator=starter", f"--out={out}",
                      "--replications=2", "--streams=4"])

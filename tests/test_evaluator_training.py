@@ -31,6 +31,10 @@ from t2lm_jax.evaluator import training as stage
 from t2lm_jax.train.checkpoint import read_checkpoint
 
 CONFIG = "evaluator.py:tiny"  # the packaged config file, found from any working directory
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added (these 16, 3 motions
+# each, walk 6: with 8 families of 5 the 20 autoencoder steps of the tiny run did not lower the loss).
+CORPUS_FAMILIES = ("bow", "clap", "hop", "jump", "kick", "punch", "raise_arms", "run", "side_step", "sit", "squat",
+                   "stretch", "turn", "walk", "walk_sideways", "wave")
 
 
 def numpy_contrastive(text, motion, negative_index, weight, margin):
@@ -111,7 +115,8 @@ def test_contrastive_loss_matches_numpy_and_torch():
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
     root = tmp_path_factory.mktemp("corpus") / "starter"
-    build_starter_corpus(root, seed=3, size=48, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=3, per_family=3, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)  # 51 motions
     return root
 
 

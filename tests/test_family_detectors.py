@@ -1,7 +1,9 @@
-"""The family detectors of the text-following protocol (t2lm_jax.eval.families): on motions made directly by the
-corpus generators (positive on their own family with the params' attributes, negative on the others, sides
-swapped by mirroring), the helpers against independent numpy math, the judge and its tolerances, the prompt
-files, the calibration tables, and `t2lm evaluate --protocol=families` (bad flags, one tiny real run)."""
+"""The family detectors of the text-following protocol (t2lm_jax.eval.detectors, judged by
+t2lm_jax.eval.families): on motions made directly by the corpus generators (positive on their own family with
+the params' attributes, negative on the others, sides swapped by mirroring), the helpers of
+t2lm_jax.eval.kinematics against independent numpy math, the judge and its tolerances, the prompt files
+(t2lm_jax.eval.text_following), the calibration tables, and `t2lm evaluate --protocol=families` (bad flags,
+one tiny real run)."""
 
 import json
 from functools import lru_cache
@@ -12,30 +14,42 @@ import pytest
 import scipy.signal
 
 from t2lm_jax import cli
-from t2lm_jax.corpus import families as registry
-from t2lm_jax.corpus.build import family_cycle, generate_procedural
+from t2lm_jax.corpus.build import generate_procedural
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.eval import families as F
+from t2lm_jax.eval import kinematics as K
+from t2lm_jax.eval.text_following import (
+    ExpectedPrompt,
+    corpus_caption_clashes,
+    judged_span,
+    load_prompt_streams,
+    normalize_text,
+)
+from t2lm_jax.families import spec
 from t2lm_jax.motion.skeleton import T2M_SKELETON
 
 REPO = Path(__file__).resolve().parents[1]
 HELDOUT = REPO / "experiments" / "text_following" / "heldout.json"
-CYCLE = family_cycle(list(registry()))
 PER_FAMILY = 3
+# The families whose detectors this file was written with (a new family brings its own
+# tests/test_family_<name>.py; its work in progress leaves these tests alone).
+FAMILIES = ("bow", "clap", "hop", "jump", "kick", "punch", "raise_arms", "run", "side_step", "sit", "squat",
+            "stretch", "turn", "walk", "walk_sideways", "wave")
 # Detectors that may also fire on another family's motions (the same movement): raising both arms up is
 # part of stretching them up.
 OVERLAPS = {"stretch": {"raise_arms"}}
 
 
 @lru_cache(maxsize=None)
-def corpus_motion(index: int):
-    return generate_procedural(0, index)
+def corpus_motion(index: tuple[str, int]):
+    """Motion k of a family in the corpus of seed 0, for index (family, k)."""
+    return generate_procedural(0, *index)
 
 
-def indices_of(family: str, count: int = PER_FAMILY, offset: int = 7000) -> list[int]:
-    positions = [p for p, name in enumerate(CYCLE) if name == family]
-    base = offset - offset % len(CYCLE)
-    return [base + p + len(CYCLE) * k for k in range(count) for p in positions][:count]
+def indices_of(family: str, count: int = PER_FAMILY, offset: int = 7000) -> list[tuple[str, int]]:
+    """(family, k) of `count` motions of `family`, from k = offset: motions beyond any default-size corpus
+    (its k < weight x 150), which the detectors were not calibrated on."""
+    return [(family, k) for k in range(offset, offset + count)]
 
 
 def mirrored(joints: np.ndarray) -> np.ndarray:
@@ -48,7 +62,7 @@ def mirrored(joints: np.ndarray) -> np.ndarray:
 # detectors on generator output
 
 
-@pytest.mark.parametrize("family", F.FAMILIES)
+@pytest.mark.parametrize("family", FAMILIES)
 def test_detectors_find_their_family_with_the_params_attributes(family):
     for index in indices_of(family):
         motion = corpus_motion(index)
@@ -57,8 +71,8 @@ def test_detectors_find_their_family_with_the_params_attributes(family):
         verdict = F.judge(motion.joints, family, expected)
         assert verdict.passed, (index, motion.params, verdict.reason)
         assert verdict.detection.present and verdict.detection.summary
-        kin = F.Kinematics.of(motion.joints)
-        fired = {name for name, detection in F.detect_all(kin).items() if detection.present}
+        kin = K.Kinematics.of(motion.joints)
+        fired = {name for name in FAMILIES if F.detect(kin, name).present}
         assert fired - {family} <= OVERLAPS.get(family, set()), (index, motion.params, fired)
 
 
@@ -84,7 +98,8 @@ def test_mirroring_a_motion_swaps_the_measured_side(family, key, ks):
 def test_a_standing_person_is_no_family():
     motion = corpus_motion(indices_of("wave")[0])
     still = np.repeat(motion.joints[:1], 80, axis=0)  # the first (resting) frame held for 4 s
-    fired = [name for name, detection in F.detect_all(still).items() if detection.present]
+    kin = K.Kinematics.of(still)
+    fired = [name for name in FAMILIES if F.detect(kin, name).present]
     assert fired == []
 
 
@@ -95,8 +110,8 @@ def test_a_standing_person_is_no_family():
 def _rest_pose(rng) -> np.ndarray:
     """A 22-joint pose facing +z (x = the person's left) with random limbs, pelvis at the origin."""
     pose = rng.normal(scale=0.05, size=(22, 3))
-    pose[F.L_HIP], pose[F.R_HIP] = [0.09, -0.08, 0.0], [-0.09, -0.08, 0.0]
-    pose[F.L_SHOULDER], pose[F.R_SHOULDER] = [0.18, 0.45, 0.0], [-0.18, 0.45, 0.0]
+    pose[K.L_HIP], pose[K.R_HIP] = [0.09, -0.08, 0.0], [-0.09, -0.08, 0.0]
+    pose[K.L_SHOULDER], pose[K.R_SHOULDER] = [0.18, 0.45, 0.0], [-0.18, 0.45, 0.0]
     pose[0] = 0.0
     return pose
 
@@ -113,7 +128,7 @@ def test_facing_angles_recover_the_heading_of_rotated_poses():
     headings = np.cumsum(rng.uniform(-0.4, 0.4, size=60))  # wanders through several turns, unwrapped
     offsets = rng.normal(size=(60, 3))
     joints = np.stack([pose @ _yaw(h).T + o for h, o in zip(headings, offsets)])
-    facing = F.facing_angles(joints)
+    facing = K.facing_angles(joints)
     np.testing.assert_allclose(facing - facing[0], headings - headings[0], atol=1e-9)
     np.testing.assert_allclose(np.angle(np.exp(1j * (facing[0] - headings[0]))), 0.0, atol=1e-9)
     # forward is (sin a, 0, cos a): the rotated +z axis
@@ -133,13 +148,13 @@ def test_body_frame_travel_sums_the_steps_taken_in_the_body_frame():
         left_axis, forward_axis = _yaw(mid) @ [1.0, 0, 0], _yaw(mid) @ [0, 0, 1.0]
         pelvis[t + 1] = pelvis[t] + left * left_axis + forward * forward_axis
     joints = np.stack([pose @ _yaw(h).T + p for h, p in zip(headings, pelvis)])
-    travel = F.body_frame_travel(joints)
+    travel = K.body_frame_travel(joints)
     assert travel["left"] == pytest.approx(steps[:, 0].sum(), abs=1e-9)
     assert travel["forward"] == pytest.approx(steps[:, 1].sum(), abs=1e-9)
     assert travel["path"] == pytest.approx(np.hypot(steps[:, 0], steps[:, 1]).sum(), abs=1e-9)
     assert travel["net"] == pytest.approx(np.linalg.norm(pelvis[-1, [0, 2]]), abs=1e-9)
-    velocity = F.body_frame_velocity(joints)
-    np.testing.assert_allclose(velocity, steps * F.FPS, atol=1e-9)
+    velocity = K.body_frame_velocity(joints)
+    np.testing.assert_allclose(velocity, steps * K.FPS, atol=1e-9)
 
 
 def test_find_peaks_matches_scipy_on_random_signals():
@@ -148,7 +163,7 @@ def test_find_peaks_matches_scipy_on_random_signals():
         signal = np.convolve(rng.normal(size=200), np.ones(7) / 7, mode="same")
         prominence = rng.uniform(0.05, 0.6)
         expected = scipy.signal.find_peaks(signal, prominence=prominence)[0]
-        np.testing.assert_array_equal(F.find_peaks(signal, prominence), expected, err_msg=f"trial {trial}")
+        np.testing.assert_array_equal(K.find_peaks(signal, prominence), expected, err_msg=f"trial {trial}")
 
 
 def test_count_peaks_counts_bumps_and_respects_the_minimum_distance():
@@ -157,15 +172,15 @@ def test_count_peaks_counts_bumps_and_respects_the_minimum_distance():
     for count in (1, 3, 6):
         centres = 30 + 40 * np.arange(count)
         signal = sum(np.exp(-0.5 * ((t - c) / 5.0) ** 2) for c in centres) + rng.normal(scale=0.02, size=300)
-        assert F.count_peaks(signal, 0.5) == count
-        np.testing.assert_allclose(F.find_peaks(signal, 0.5), centres, atol=2)
+        assert K.count_peaks(signal, 0.5) == count
+        np.testing.assert_allclose(K.find_peaks(signal, 0.5), centres, atol=2)
     # two tall peaks 4 frames apart with a dip between: both prominent, one kept at distance 6
     pair = np.array([0, 1, 3, 1, 0.5, 1, 2.5, 1, 0, 0.0])
-    assert list(F.find_peaks(pair, 1.0)) == [2, 6]
-    assert list(F.find_peaks(pair, 1.0, min_distance=6)) == [2]
+    assert list(K.find_peaks(pair, 1.0)) == [2, 6]
+    assert list(K.find_peaks(pair, 1.0, min_distance=6)) == [2]
     # float noise on a held plateau is one peak, not many
     plateau = np.concatenate([np.linspace(0, 1, 10), 1 + 1e-12 * rng.normal(size=20), np.linspace(1, 0, 10)])
-    assert F.count_peaks(plateau, 0.5) == 1
+    assert K.count_peaks(plateau, 0.5) == 1
 
 
 def test_smoothing_runs_and_hysteresis_against_plain_numpy():
@@ -177,15 +192,15 @@ def test_smoothing_runs_and_hysteresis_against_plain_numpy():
     kernel /= kernel.sum()
     padded = np.concatenate([np.repeat(x[:1], radius, 0), x, np.repeat(x[-1:], radius, 0)])
     expected = np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in range(3)], -1)
-    np.testing.assert_allclose(F.smooth(x, sigma), expected, atol=1e-12)
+    np.testing.assert_allclose(K.smooth(x, sigma), expected, atol=1e-12)
     mask = np.array([0, 1, 1, 0, 1, 1, 1, 0, 0, 1], bool)
-    assert F.runs(mask) == [(1, 3), (4, 7), (9, 10)]
-    assert F.runs(mask, min_length=3) == [(4, 7)]
+    assert K.runs(mask) == [(1, 3), (4, 7), (9, 10)]
+    assert K.runs(mask, min_length=3) == [(4, 7)]
     values = np.array([0, 0.6, 0.4, 0.25, 0.1, 0.6, 0.0])
-    assert F.hysteresis(values, 0.5, 0.2).tolist() == [False, True, True, True, False, True, False]
+    assert K.hysteresis(values, 0.5, 0.2).tolist() == [False, True, True, True, False, True, False]
     a = np.array([[1.0, 0, 0], [1.0, 1.0, 0], [0, 0, 2.0]])
     b = np.array([[0, 1.0, 0], [1.0, 0, 0], [0, 0, -1.0]])
-    np.testing.assert_allclose(F.angle_between(a, b), [90.0, 45.0, 180.0], atol=1e-9)
+    np.testing.assert_allclose(K.angle_between(a, b), [90.0, 45.0, 180.0], atol=1e-9)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -227,21 +242,21 @@ def test_judge_rejects_bad_expectations(family, expected, message):
 
 def test_kinematics_rejects_bad_joints():
     with pytest.raises(T2LMError, match=r"\[T, 22, 3\]"):
-        F.Kinematics.of(np.zeros((30, 21, 3)))
+        K.Kinematics.of(np.zeros((30, 21, 3)))
     with pytest.raises(T2LMError, match="too short"):
-        F.Kinematics.of(np.zeros((4, 22, 3)))
+        K.Kinematics.of(np.zeros((4, 22, 3)))
     bad = corpus_motion(indices_of("wave")[0]).joints.copy()
     bad[3, 5, 1] = np.nan
     with pytest.raises(T2LMError, match="NaN"):
-        F.Kinematics.of(bad)
+        K.Kinematics.of(bad)
 
 
 def test_judged_span_trims_only_inner_junctions():
-    assert F.judged_span(0, 80, 200) == (0, 76)
-    assert F.judged_span(80, 140, 200) == (84, 136)
-    assert F.judged_span(140, 200, 200) == (144, 200)
-    assert F.judged_span(10, 22, 200) == (13, 19)  # at most a quarter of a short segment
-    assert F.judged_span(0, 200, 200) == (0, 200)
+    assert judged_span(0, 80, 200) == (0, 76)
+    assert judged_span(80, 140, 200) == (84, 136)
+    assert judged_span(140, 200, 200) == (144, 200)
+    assert judged_span(10, 22, 200) == (13, 19)  # at most a quarter of a short segment
+    assert judged_span(0, 200, 200) == (0, 200)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -253,7 +268,7 @@ def _tiny_corpus(root: Path, per_family: int = 1) -> list[str]:
     (root / "new_joints").mkdir(parents=True)
     (root / "texts").mkdir()
     ids, meta = [], {}
-    for family in F.FAMILIES:
+    for family in FAMILIES:
         for index in indices_of(family, per_family):
             motion = corpus_motion(index)
             np.save(root / "new_joints" / f"{motion.motion_id}.npy", motion.joints.astype(np.float32))
@@ -272,8 +287,8 @@ def _tiny_corpus(root: Path, per_family: int = 1) -> list[str]:
 def test_calibrate_tables_on_a_small_corpus(tmp_path):
     ids = _tiny_corpus(tmp_path / "corpus")
     result = F.calibrate(tmp_path / "corpus", "test")
-    assert result["motions"] == len(ids) == len(F.FAMILIES)
-    for family in F.FAMILIES:
+    assert result["motions"] == len(ids) == len(FAMILIES)
+    for family in FAMILIES:
         row = result["families"][family]
         assert row["motions"] == 1
         assert row["recall"] == 1.0, result["failures"]
@@ -322,31 +337,34 @@ GOOD_ITEM = {"text": "a person waves the left hand", "frames": 80, "family": "wa
 def test_prompt_file_errors_name_the_problem(tmp_path, content, message):
     path = _write(tmp_path / "prompts.json", content)
     with pytest.raises(T2LMError, match=message):
-        F.load_prompt_streams(path)
+        load_prompt_streams(path)
     with pytest.raises(T2LMError, match="does not exist"):
-        F.load_prompt_streams(tmp_path / "missing.json")
+        load_prompt_streams(tmp_path / "missing.json")
 
 
 def test_prompt_file_loads_streams_and_plain_lists(tmp_path):
     path = _write(tmp_path / "p.json", [[GOOD_ITEM, dict(GOOD_ITEM, text="then a wave of the right hand",
                                                          attributes={"hand": "right", "count": 2})]])
-    streams = F.load_prompt_streams(path)
+    streams = load_prompt_streams(path)
     assert [s.name for s in streams] == ["stream 1"]
-    assert streams[0].items[1] == F.ExpectedPrompt("then a wave of the right hand", 80, "wave",
+    assert streams[0].items[1] == ExpectedPrompt("then a wave of the right hand", 80, "wave",
                                                    {"hand": "right", "count": 2})
 
 
 def test_the_heldout_prompt_set_covers_every_family_and_side():
-    streams = F.load_prompt_streams(HELDOUT)
+    streams = load_prompt_streams(HELDOUT)
     items = [p for s in streams for p in s.items]
     assert len(items) >= 56
     assert all(3 <= len(s.items) <= 4 for s in streams)
-    assert {p.family for p in items} == set(F.FAMILIES)
-    for family, key in F.SIDE_ATTRIBUTE.items():
+    assert {p.family for p in items} == set(FAMILIES)
+    for family in FAMILIES:
+        key = spec(family).side_attribute
+        if key is None:
+            continue
         sides = {p.attributes.get(key) for p in items if p.family == family} - {None}
         assert {"left", "right"} <= sides, (family, sides)
     assert all(40 <= p.frames <= 188 and p.frames % 4 == 0 for p in items)
-    texts = [F.normalize_text(p.text) for p in items]
+    texts = [normalize_text(p.text) for p in items]
     assert len(set(texts)) == len(texts)
 
 
@@ -355,7 +373,7 @@ def test_caption_clash_check_and_the_script_refuses_a_repeated_caption(tmp_path)
     caption = corpus_motion(indices_of("bow")[0]).captions[0].caption
     prompts = _write(tmp_path / "p.json", [[GOOD_ITEM, dict(GOOD_ITEM, text=caption.upper().rstrip("."),
                                                             family="bow", attributes={})]])
-    clashes = F.corpus_caption_clashes(F.load_prompt_streams(prompts), tmp_path / "corpus")
+    clashes = corpus_caption_clashes(load_prompt_streams(prompts), tmp_path / "corpus")
     assert [text for text, _ in clashes] == [caption.upper().rstrip(".")]
     import importlib.util
 
@@ -368,7 +386,7 @@ def test_caption_clash_check_and_the_script_refuses_a_repeated_caption(tmp_path)
     assert not out.exists() and not out.with_suffix(".json").exists()
     starter = REPO / "data" / "starter"
     if (starter / "texts").is_dir():  # the real held-out set against the real corpus (read only)
-        assert F.corpus_caption_clashes(F.load_prompt_streams(HELDOUT), starter) == []
+        assert corpus_caption_clashes(load_prompt_streams(HELDOUT), starter) == []
 
 
 # ----------------------------------------------------------------------------------------------------------

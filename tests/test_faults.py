@@ -537,7 +537,8 @@ def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, c
     from t2lm_jax.corpus.build import build_starter_corpus
 
     root = tmp_path / "starter"
-    build_starter_corpus(root, seed=3, size=16, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=3, per_family=3, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=["walk", "wave", "squat", "jump"])  # 15 motions
     workdir = tmp_path / "run"
     code = cli.main(["t2lm", "train", "--config=vqvae:tiny",
                      f"--workdir={workdir}", f"--config.data.root={root}", "--config.optim.lr=nan",

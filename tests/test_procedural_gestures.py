@@ -1,4 +1,5 @@
-"""In-place / upper-body procedural families (t2lm_jax/corpus/gestures.py, contract FAMILIES.md)."""
+"""In-place / upper-body procedural families (t2lm_jax/corpus/actions/<name>.py on the poses of
+t2lm_jax/corpus/poses.py, contract FAMILIES.md)."""
 
 import functools
 
@@ -10,7 +11,7 @@ from t2lm_jax.corpus.body import (
     FPS, HEAD, L_ANKLE, L_FOOT, L_SHOULDER, L_WRIST, NECK, PELVIS, R_ANKLE, R_FOOT, R_SHOULDER, R_WRIST,
     SPINE3, Body, realize,
 )
-from t2lm_jax.corpus.gestures import FAMILIES
+from t2lm_jax.corpus.actions import registry
 from t2lm_jax.motion import canonical_joints, features_to_joints, joints_to_features
 
 CONTRACT = {
@@ -24,6 +25,7 @@ CONTRACT = {
     "bow": {"depth": {"slight", "deep"}, "count": {1, 2}},
     "stretch": {"kind": {"arms_up", "side_bend", "toe_touch"}, "side": {"left", "right", None}},
 }
+FAMILIES = {name: registry()[name].generate for name in CONTRACT}
 SEEDS = range(6)
 FEET = {"left": (L_ANKLE, L_FOOT), "right": (R_ANKLE, R_FOOT)}
 WRIST = {"left": L_WRIST, "right": R_WRIST}
@@ -355,3 +357,26 @@ def test_stretch_kinds():
         knee = joints[:, [1, 2]] - joints[:, [4, 5]], joints[:, [7, 8]] - joints[:, [4, 5]]
         cos = np.sum(knee[0] * knee[1], -1) / np.linalg.norm(knee[0], axis=-1) / np.linalg.norm(knee[1], axis=-1)
         assert np.degrees(np.arccos(cos)).min() > 165  # knees mostly straight
+
+
+def test_solve_arm_puts_the_wrist_on_reachable_targets_by_the_full_forward_kinematics():
+    # solve_arm walks only the shoulder-elbow-wrist chain from the base pose; the whole skeleton's forward
+    # kinematics (body_frame_joints) of the pose it returns must put the wrist on a reachable target.
+    from t2lm_jax.corpus.body import Body, PoseTrack, body_frame_joints
+    from t2lm_jax.corpus.poses import WRIST, apply_arm, solve_arm
+
+    rng = np.random.default_rng(5)
+    lower, upper = np.array([-1.0, -1.0, -1.0, 0.0]), np.array([3.0, 3.0, 2.0, 2.5])
+    for trial in range(8):
+        body, side = Body.sample(rng), ("left", "right")[trial % 2]
+        base = rng.normal(scale=0.15, size=(22, 3))
+        reference = PoseTrack.standing(1)
+        reference.angles[0] = base
+        apply_arm(reference, side, rng.uniform([0.2, 0.1, -0.3, 0.2], [1.6, 1.2, 0.6, 1.8]))
+        target = body_frame_joints(reference, body)[0, WRIST[side]]  # reachable by construction
+        pose = solve_arm(body, side, target, np.array([0.9, 0.6, 0.1, 1.0]), lower, upper, base=base,
+                         regularise=1e-6)
+        solved = PoseTrack.standing(1)
+        solved.angles[0] = base
+        apply_arm(solved, side, pose)
+        np.testing.assert_allclose(body_frame_joints(solved, body)[0, WRIST[side]], target, atol=1e-4)

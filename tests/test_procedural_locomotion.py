@@ -6,11 +6,14 @@ import functools
 import numpy as np
 import pytest
 
-from t2lm_jax.corpus import locomotion
+from t2lm_jax.corpus.actions import registry
+from t2lm_jax.corpus.actions import walk as walk_family
 from t2lm_jax.corpus.body import Body, realize
 from t2lm_jax.motion import canonical_joints, features_to_joints, joints_to_features
 
-FAMILIES = sorted(locomotion.FAMILIES)
+LOCOMOTION = {name: registry()[name].generate
+              for name in ("walk", "walk_sideways", "run", "jump", "turn", "side_step", "hop")}
+FAMILIES = sorted(LOCOMOTION)
 SEEDS = range(6)
 FEET = {"left": (7, 10), "right": (8, 11)}  # ankle, toe joints
 FPS = 20
@@ -23,7 +26,7 @@ def body_for(seed):
 @functools.lru_cache(maxsize=None)
 def sample(family, seed):
     body = body_for(seed)
-    action = locomotion.FAMILIES[family](np.random.default_rng(seed), body)
+    action = LOCOMOTION[family](np.random.default_rng(seed), body)
     return action, realize(action.track, body)
 
 
@@ -58,7 +61,7 @@ def middle_speed(joints):
 
 
 def test_registry_has_the_contract_names():
-    assert set(locomotion.FAMILIES) == {"walk", "walk_sideways", "run", "jump", "turn", "side_step", "hop"}
+    assert set(LOCOMOTION) == {"walk", "walk_sideways", "run", "jump", "turn", "side_step", "hop"}
 
 
 @pytest.mark.parametrize("family", FAMILIES)
@@ -89,7 +92,7 @@ def test_param_values_follow_the_contract():
     }
     for family in FAMILIES:
         for seed in range(12):
-            params = locomotion.FAMILIES[family](np.random.default_rng(seed), body_for(seed)).params
+            params = LOCOMOTION[family](np.random.default_rng(seed), body_for(seed)).params
             for key, values in allowed[family].items():
                 assert params[key] in values, (family, key, params[key])
             if family == "walk":
@@ -152,7 +155,7 @@ def test_walk_direction_and_speed():
         body = body_for(seed)
         for direction in ("forward", "backward"):
             for speed in ("slow", "normal", "fast"):
-                action = locomotion._walk(np.random.default_rng(seed), body, direction, speed, "straight", steps=8)
+                action = walk_family.walk_with(np.random.default_rng(seed), body, direction, speed, "straight", steps=8)
                 joints = realize(action.track, body)
                 forward, _ = initial_frame(joints)
                 displacement = (joints[-1, 0] - joints[0, 0]) @ forward
@@ -170,7 +173,7 @@ def test_walk_direction_and_speed():
 def test_run_is_faster_than_walk():
     for seed in range(3):
         body = body_for(seed)
-        walk = realize(locomotion._walk(np.random.default_rng(seed), body, "forward", "fast", "straight", steps=8).track, body)
+        walk = realize(walk_family.walk_with(np.random.default_rng(seed), body, "forward", "fast", "straight", steps=8).track, body)
         running = sample("run", seed)[1]
         assert middle_speed(running) > 1.3 * middle_speed(walk)
 
@@ -190,7 +193,7 @@ def _collect(family, predicate, count, limit=60):
 @functools.lru_cache(maxsize=None)
 def _fresh(family, seed):
     body = body_for(seed)
-    action = locomotion.FAMILIES[family](np.random.default_rng(seed), body)
+    action = LOCOMOTION[family](np.random.default_rng(seed), body)
     return action, realize(action.track, body)
 
 
@@ -274,7 +277,7 @@ def test_humanml3d_round_trip():
 def test_deterministic():
     for family in FAMILIES:
         body = body_for(3)
-        a = locomotion.FAMILIES[family](np.random.default_rng(11), body)
-        b = locomotion.FAMILIES[family](np.random.default_rng(11), body)
+        a = LOCOMOTION[family](np.random.default_rng(11), body)
+        b = LOCOMOTION[family](np.random.default_rng(11), body)
         assert a.params == b.params
         np.testing.assert_array_equal(realize(a.track, body), realize(b.track, body))

@@ -55,8 +55,8 @@ def folder(tmp_path_factory):
     root = tmp_path_factory.mktemp("recon")
     (root / "new_joint_vecs").mkdir()
     metadata, ids = {}, []
-    for index in (0, 9, 13):  # three families of the fixed cycle
-        motion = generate_procedural(0, index)
+    for family in ("walk", "wave", "kick"):  # three families, motion 0 of each
+        motion = generate_procedural(0, family, 0)
         features = np.asarray(joints_to_features(motion.joints, fix_heading_wrap=True), np.float32)
         np.save(root / "new_joint_vecs" / f"{motion.motion_id}.npy", features)
         metadata[motion.motion_id] = {"source": "procedural", "family": motion.family, "params": motion.params}

@@ -14,11 +14,15 @@ import pytest
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.corpus import build as sc
 from t2lm_jax.corpus import captions as caps
+from t2lm_jax.corpus import phrasing
+from t2lm_jax.corpus.actions import registry
 from t2lm_jax.corpus.body import ActionSample
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.families import specs
+from t2lm_jax.families.compositions import composition_name
 from t2lm_jax.motion import canonical_joints, features_to_joints
 
-SIZE, TRANSITIONS = 60, 6
+PER_FAMILY, TRANSITIONS = 3, 6
 L_HIP, R_HIP, L_FOOT_JOINTS, R_FOOT_JOINTS = 1, 2, (7, 10), (8, 11)
 L_SHOULDER, R_SHOULDER, L_WRIST, R_WRIST = 16, 17, 20, 21
 
@@ -45,6 +49,11 @@ GRID = {
     "bow": dict(depth=["slight", "deep"], count=[1, 2]),
     "stretch": dict(kind=[("arms_up", None), ("side_bend", "left"), ("side_bend", "right"), ("toe_touch", None)]),
 }
+
+# The families of the module's corpus: a fixed list (those this file was written with), so that the corpus
+# does not grow, and these tests do not depend on the work in progress of new families, as families are
+# added (each new family brings its own tests/test_family_<name>.py).
+FAMILIES = tuple(GRID)
 
 
 def grid_params(family):
@@ -131,54 +140,54 @@ def lemmas(caption):
 
 def test_every_template_word_is_in_the_lexicon():
     for text in caps.template_texts():
-        for word in caps.words_of(text):
-            assert word in caps.LEXICON, (word, text)
+        for word in phrasing.words_of(text):
+            assert word in phrasing.lexicon(), (word, text)
     # Every template of every family in every form, for every parameter combination and many random
     # synonym picks (tests/test_captions.py renders random parameters too).
-    for family in caps.FAMILY_TEMPLATES:
+    for family in GRID:
         for params in grid_params(family):
             for seed in range(6):
-                phrasings = caps.FAMILY_TEMPLATES[family](dict(params), np.random.default_rng(seed))
+                phrasings = registry()[family].phrasings(dict(params), np.random.default_rng(seed))
                 assert len(phrasings.sentences) >= 7 and len(phrasings.phrases) >= 2, (family, params)
                 rendered = [(template, form) for template in phrasings.sentences
                             for form in ("subject", "pronoun", "imperative")]
                 rendered += [(template, "phrase") for template in phrasings.phrases]
                 for template, form in rendered:
-                    caption = caps.tag(caps.render(template, form, np.random.default_rng(seed)))
-                    assert all(t.rpartition("/")[2] in caps.POS_TAGS for t in caption.tokens)
+                    caption = phrasing.tag(phrasing.render(template, form, np.random.default_rng(seed)))
+                    assert all(t.rpartition("/")[2] in phrasing.POS_TAGS for t in caption.tokens)
                     assert len(caption.tokens) == len(caption.caption.split())
 
 
 def test_unknown_words_and_values_raise():
-    with pytest.raises(caps.CaptionError, match="moonwalks"):
-        caps.tag("a person moonwalks")
-    with pytest.raises(caps.CaptionError, match="VERB"):
-        caps.tag("a person turns left/VERB")
-    with pytest.raises(caps.CaptionError, match="breakdance"):
+    with pytest.raises(phrasing.CaptionError, match="moonwalks"):
+        phrasing.tag("a person moonwalks")
+    with pytest.raises(phrasing.CaptionError, match="VERB"):
+        phrasing.tag("a person turns left/VERB")
+    with pytest.raises(phrasing.CaptionError, match="breakdance"):
         caps.captions_for(ActionSample("breakdance", {}, None), np.random.default_rng(0))
-    with pytest.raises(caps.CaptionError, match="hand"):
+    with pytest.raises(phrasing.CaptionError, match="hand"):
         caps.captions_for(ActionSample("wave", {"hand": "middle", "count": 2}, None), np.random.default_rng(0))
-    with pytest.raises(caps.CaptionError, match="count"):
+    with pytest.raises(phrasing.CaptionError, match="count"):
         caps.captions_for(ActionSample("wave", {"hand": "left"}, None), np.random.default_rng(0))
 
 
 def test_tagging_follows_humanml3d_token_style():
-    caption = caps.tag("a person slowly walks backward, then turns to the left/NOUN by ninety degrees")
+    caption = phrasing.tag("a person slowly walks backward, then turns to the left/NOUN by ninety degrees")
     assert caption.caption == "a person slowly walks backward, then turns to the left by ninety degrees."
     assert " ".join(caption.tokens) == ("a/DET person/NOUN slowly/ADV walk/VERB backward/ADV then/ADV turn/VERB "
                                         "to/ADP the/DET left/NOUN by/ADP ninety/NUM degree/NOUN")
-    assert caps.number_words(135) == "one hundred and thirty five"
-    assert caps.number_words(40) == "forty"
+    assert phrasing.number_words(135) == "one hundred and thirty five"
+    assert phrasing.number_words(40) == "forty"
 
 
 def test_six_phrasings_that_say_the_parameters():
-    for family in caps.FAMILY_TEMPLATES:
+    for family in GRID:
         for index, params in enumerate(grid_params(family)):
             rng = np.random.default_rng(index)
             captions = caps.captions_for(ActionSample(family, params, None), rng)
             assert len(captions) == caps.CAPTIONS_PER_MOTION == 6 and len({c.caption for c in captions}) == 6
             for caption in captions:
-                assert lemmas(caption) & caps.FAMILY_KEYWORDS[family], (family, caption.caption)
+                assert lemmas(caption) & registry()[family].KEYWORDS, (family, caption.caption)
                 words = caption_words(caption)
                 for group in expected_words(family, params):
                     assert words & group, (family, params, caption.caption, group)
@@ -191,7 +200,7 @@ def test_subjects_and_structures_vary():
     sample = ActionSample("walk", {"direction": "backward", "speed": "slow", "path": "straight", "turn_side": None,
                                    "turn_deg": 0, "steps": 6}, None)
     texts = [c.caption for seed in range(30) for c in caps.captions_for(sample, np.random.default_rng(seed))]
-    subjects = {s for s in caps.SUBJECTS for t in texts if t.startswith(s + " ")}
+    subjects = {s for s in phrasing.SUBJECTS for t in texts if t.startswith(s + " ")}
     assert len(subjects) >= 5
     assert len(set(texts)) >= 15
     assert any(t.startswith("a person slowly walks backward") or "slowly walks backward" in t for t in texts)
@@ -210,7 +219,7 @@ def test_chain_captions_name_every_action_in_order():
                 text, lemmas_in_order = caption.caption, [t.rpartition("/")[0] for t in caption.tokens]
 
                 def first(family):
-                    return min(i for i, lemma in enumerate(lemmas_in_order) if lemma in caps.FAMILY_KEYWORDS[family])
+                    return min(i for i, lemma in enumerate(lemmas_in_order) if lemma in registry()[family].KEYWORDS)
 
                 assert first("walk") < first("turn"), text
                 assert SIDE_WORDS["left"] & caption_words(caption) and ("then" in text or "after that" in text)
@@ -226,7 +235,8 @@ def test_chain_captions_name_every_action_in_order():
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
     root = tmp_path_factory.mktemp("starter") / "corpus"
-    summary = sc.build_starter_corpus(root, seed=0, size=SIZE, transitions=TRANSITIONS, progress=False)
+    summary = sc.build_starter_corpus(root, seed=0, per_family=PER_FAMILY, per_pair=0, transitions=TRANSITIONS,
+                                      families=FAMILIES, progress=False)
     return root, summary
 
 
@@ -238,12 +248,34 @@ def metadata(root):
     return json.loads((root / sc.METADATA_FILE).read_text())["motions"]
 
 
+def weight(family):
+    return specs()[family].weight
+
+
+def family_and_k(motion_id):
+    """("walk_sideways", 3) of "sp_walk_sideways_0003"."""
+    assert motion_id.startswith("sp_"), motion_id
+    family, _, k = motion_id[3:].rpartition("_")
+    return family, int(k)
+
+
 def test_folder_layout_splits_and_summary(corpus):
     root, summary = corpus
-    procedural = [f"sp_{i:06d}" for i in range(SIZE)]
+    # Each family has weight x per_family motions sp_<family>_<k> (walk twice as many), k = 0, 1, ...
+    procedural = sorted(sc.motion_id(f, k) for f in FAMILIES for k in range(weight(f) * PER_FAMILY))
+    assert weight("walk") == 2 and sc.motion_id("walk_sideways", 3) == "sp_walk_sideways_0003"
     train, val, test = (hml.read_split(root, s) for s in ("train", "val", "test"))
     assert sorted(train + val + test) == procedural and val and test
     assert not set(train) & set(val) and not set(train) & set(test) and not set(val) & set(test)
+    # The split of a motion is a function of its family and k alone: 8 / 1 / 1 of every 10 consecutive k.
+    for split, ids in (("train", train), ("val", val), ("test", test)):
+        assert all(sc.split_of(*family_and_k(m)) == split for m in ids), split
+    for family in FAMILIES:
+        pattern = [sc.split_of(family, k) for k in range(20)]
+        for start in range(0, 11):
+            window = pattern[start:start + 10]
+            assert (window.count("train"), window.count("val"), window.count("test")) == (8, 1, 1), family
+    assert not (root / f"{sc.HELD_OUT_SPLIT}.txt").exists()  # per_pair=0: no compositions
     deepmimic = hml.read_split(root, "deepmimic")
     transitions = hml.read_split(root, "transitions")
     assert all(re.match(r"^(M_)?dm_[a-z_0-9]+(_c\d)?$", m) for m in deepmimic)
@@ -253,16 +285,22 @@ def test_folder_layout_splits_and_summary(corpus):
     mean, std = hml.read_mean_std(root)
     assert mean.shape == std.shape == (263,) and np.all(std > 0)
     rows = {row[0]: row for row in summary.rows}
-    assert set(caps.FAMILY_TEMPLATES) | {"deepmimic", "transitions"} == set(rows)
+    assert set(FAMILIES) | {"deepmimic", "transitions"} == set(rows)
     assert rows["transitions"][1] == TRANSITIONS and rows["deepmimic"][1] == len(deepmimic)
-    assert sum(rows[f][1] for f in caps.FAMILY_TEMPLATES) == SIZE
-    assert summary.motions == SIZE + len(deepmimic) + TRANSITIONS
+    for family in FAMILIES:
+        assert rows[family][1] == weight(family) * PER_FAMILY, family
+        assert rows[family][4:] == tuple(sum(sc.split_of(family, k) == s for k in range(rows[family][1]))
+                                         for s in ("train", "val", "test")), family
+    assert summary.motions == len(procedural) + len(deepmimic) + TRANSITIONS
     table = summary.table()
     assert "walk" in table and "deepmimic" in table and "transitions" in table and "hours" in table
-    # Every family appears at least twice in 60 draws of the weighted cycle (walk twice as often).
-    families = [m["family"] for k, m in metadata(root).items() if k.startswith("sp_")]
-    assert min(families.count(f) for f in caps.FAMILY_TEMPLATES) >= 3
-    assert families.count("walk") >= 2 * min(families.count(f) for f in caps.FAMILY_TEMPLATES) - 1
+    meta = json.loads((root / sc.METADATA_FILE).read_text())
+    assert meta["seed"] == 0 and meta["per_family"] == PER_FAMILY and meta["per_pair"] == 0 and "size" not in meta
+    assert "run+clap" in meta["held_out_pairs"]
+    families = [m["family"] for k, m in meta["motions"].items() if k.startswith("sp_")]
+    assert {f: families.count(f) for f in FAMILIES} == {f: weight(f) * PER_FAMILY for f in FAMILIES}
+    assert all(m["source"] == "procedural" and family_and_k(k)[0] == m["family"]
+               for k, m in meta["motions"].items() if k.startswith("sp_"))
 
 
 def test_round_trip_of_every_motion(corpus):
@@ -278,8 +316,11 @@ def test_round_trip_of_every_motion(corpus):
     # fix_heading_wrap, so turns and circles of any angle come back too.
     procedural = [m for m in hml.read_split(root, "all") if m.startswith("sp_")]
     for motion_id in procedural:
-        generated = sc.generate_procedural(0, int(motion_id[3:]))
-        _, joints, _ = load(root, generated.motion_id)
+        generated = sc.generate_procedural(0, *family_and_k(motion_id))
+        assert generated.motion_id == motion_id and generated.split in ("train", "val", "test")
+        assert motion_id in hml.read_split(root, generated.split)
+        _, joints, captions = load(root, motion_id)
+        assert [c.caption for c in captions] == [c.caption for c in generated.captions]
         padded = np.concatenate([generated.joints, np.repeat(generated.joints[-1:], 256 - len(generated.joints), 0)])
         canonical = np.asarray(canonical_joints(padded.astype(np.float32)))[: len(generated.joints) - 1]
         np.testing.assert_allclose(joints, canonical, atol=1e-4, err_msg=motion_id)
@@ -307,7 +348,7 @@ def heading_change_deg(joints):
     return np.degrees(np.mean(angle[settle]) - np.mean(angle[:5]))
 
 
-NUMBER = {w: i for i, w in enumerate(caps._ONES)} | {w: 10 * i for i, w in enumerate(caps._TENS) if w != "_"}
+NUMBER = {w: i for i, w in enumerate(phrasing.ONES)} | {w: 10 * i for i, w in enumerate(phrasing.TENS) if w != "_"}
 
 
 def parse_angle(text):
@@ -403,11 +444,9 @@ def test_captions_agree_with_the_stored_motions(corpus):
 def test_captions_agree_with_more_generated_motions(family):
     # More samples of the families whose captions are checked against the motion (no features needed:
     # the generated world joints face +Z at the start like the stored ones).
-    cycle = sc.family_cycle(list(caps.FAMILY_TEMPLATES))
-    positions = [p for p, name in enumerate(cycle) if name == family]
-    for index in [p + len(cycle) * k for k in range(12) for p in positions][:18]:
-        generated = sc.generate_procedural(0, index)
-        assert generated.family == family
+    for k in range(18):
+        generated = sc.generate_procedural(0, family, k)
+        assert generated.family == family and generated.motion_id == sc.motion_id(family, k)
         joints = generated.joints - generated.joints[:1, :1] * np.array([1.0, 0.0, 1.0])
         check_agreement(family, joints, [c.caption for c in generated.captions])
 
@@ -419,13 +458,13 @@ def test_tokens_and_family_words(corpus):
         captions = hml.read_texts(hml.text_path(root, motion_id))
         assert captions
         for caption in captions:
-            assert caption.tokens and all(pos in caps.POS_TAGS for pos in caption.pos_tags), caption
+            assert caption.tokens and all(pos in phrasing.POS_TAGS for pos in caption.pos_tags), caption
             assert all(word == word.lower() for word in caption.words)
         if meta[motion_id]["source"] == "procedural":
             assert len(captions) == 6 and len({c.caption for c in captions}) == 6
             for caption in captions:
                 assert caption.is_whole_clip
-                assert lemmas(caption) & caps.FAMILY_KEYWORDS[meta[motion_id]["family"]], caption.caption
+                assert lemmas(caption) & registry()[meta[motion_id]["family"]].KEYWORDS, caption.caption
 
 
 def test_the_folder_loads_for_each_split(corpus):
@@ -463,7 +502,7 @@ def test_transitions_json_matches_the_stored_motions(corpus):
             assert segment["end"] - segment["start"] >= 30
             assert len(segment["captions"]) == 6
             for text in segment["captions"]:
-                assert lemmas(caps.tag(text.rstrip("."))) & caps.FAMILY_KEYWORDS[segment["family"]], text
+                assert lemmas(phrasing.tag(text.rstrip("."))) & registry()[segment["family"]].KEYWORDS, text
         whole = [c for c in captions if c.is_whole_clip]
         crops = [c for c in captions if not c.is_whole_clip]
         assert [c.caption for c in whole] == reference["captions"] and len(whole) == 6
@@ -481,46 +520,144 @@ def test_transitions_json_matches_the_stored_motions(corpus):
 def test_builds_are_deterministic(corpus, tmp_path):
     root, _ = corpus
     again = tmp_path / "again"
-    sc.build_starter_corpus(again, seed=0, size=SIZE, transitions=TRANSITIONS, progress=False)
+    sc.build_starter_corpus(again, seed=0, per_family=PER_FAMILY, per_pair=0, transitions=TRANSITIONS,
+                            families=FAMILIES, progress=False)
     files = sorted(p.relative_to(root) for p in root.rglob("*") if p.is_file())
     assert files == sorted(p.relative_to(again) for p in again.rglob("*") if p.is_file())
     for name in files:
         assert (root / name).read_bytes() == (again / name).read_bytes(), name
-    # Another seed gives other motions and captions; a smaller size gives the same first motions.
+    # Another seed gives other motions and captions; a smaller per_family gives the same first motions of
+    # each family (k < per_family), in the same splits.
     other = tmp_path / "other"
-    sc.build_starter_corpus(other, seed=1, size=20, transitions=1, progress=False, deepmimic=False)
-    assert (other / "new_joint_vecs/sp_000003.npy").read_bytes() != (root / "new_joint_vecs/sp_000003.npy").read_bytes()
-    assert (other / "texts/sp_000003.txt").read_text() != (root / "texts/sp_000003.txt").read_text()
+    sc.build_starter_corpus(other, seed=1, per_family=1, per_pair=0, transitions=1, families=["walk", "wave"],
+                            progress=False, deepmimic=False)
+    assert (other / "new_joint_vecs/sp_walk_0001.npy").read_bytes() != (root / "new_joint_vecs/sp_walk_0001.npy").read_bytes()
+    assert (other / "texts/sp_wave_0000.txt").read_text() != (root / "texts/sp_wave_0000.txt").read_text()
     assert not (other / "new_joint_vecs/dm_walk.npy").exists()
     small = tmp_path / "small"
-    sc.build_starter_corpus(small, seed=0, size=20, transitions=1, progress=False, deepmimic=False)
-    for index in (0, 5, 19):
-        name = f"new_joint_vecs/sp_{index:06d}.npy"
-        assert (small / name).read_bytes() == (root / name).read_bytes()
-        assert (small / f"texts/sp_{index:06d}.txt").read_text() == (root / f"texts/sp_{index:06d}.txt").read_text()
+    sc.build_starter_corpus(small, seed=0, per_family=1, per_pair=0, transitions=1, progress=False,
+                            families=["walk", "wave", "squat"], deepmimic=False)
+    small_ids = [m for m in hml.read_split(small, "all") if m.startswith("sp_")]
+    assert sorted(small_ids) == ["sp_squat_0000", "sp_walk_0000", "sp_walk_0001", "sp_wave_0000"]
+    for motion_id in small_ids:
+        for name in (f"new_joint_vecs/{motion_id}.npy", f"new_joints/{motion_id}.npy"):
+            assert (small / name).read_bytes() == (root / name).read_bytes(), name
+        assert (small / f"texts/{motion_id}.txt").read_text() == (root / f"texts/{motion_id}.txt").read_text()
+        assert split_membership(small, motion_id) == split_membership(root, motion_id), motion_id
+
+
+def split_membership(root, motion_id):
+    return [s for s in ("train", "val", "test", sc.HELD_OUT_SPLIT) if (root / f"{s}.txt").exists()
+            and motion_id in hml.read_split(root, s)]
+
+
+def test_adding_a_family_leaves_the_other_families_files_and_splits_as_they_were(tmp_path):
+    first, second = tmp_path / "three", tmp_path / "four"
+    options = dict(seed=0, per_family=3, per_pair=0, transitions=0, deepmimic=False, progress=False)
+    sc.build_starter_corpus(first, families=["walk", "wave", "squat"], **options)
+    sc.build_starter_corpus(second, families=["walk", "wave", "squat", "jump"], **options)
+    ids = hml.read_split(first, "all")
+    assert len(ids) == 12 and not any("jump" in m for m in ids)
+    assert len(hml.read_split(second, "all")) == 15 and "sp_jump_0002" in hml.read_split(second, "all")
+    for folder in ("new_joint_vecs", "new_joints", "texts"):
+        files = sorted(p.name for p in (first / folder).iterdir())
+        assert len(files) == len(ids), folder
+        for name in files:
+            assert (first / folder / name).read_bytes() == (second / folder / name).read_bytes(), (folder, name)
+    for split in ("train", "val", "test"):
+        assert hml.read_split(first, split) == [m for m in hml.read_split(second, split) if m in set(ids)], split
+
+
+def test_compositions_in_a_small_corpus(tmp_path):
+    root = tmp_path / "composed"
+    families = ["walk", "wave", "run", "clap"]
+    actions = registry()
+    summary = sc.build_starter_corpus(root, seed=0, per_family=2, per_pair=2, transitions=0, deepmimic=False,
+                                      families=families, progress=False)
+    train, val, test = (set(hml.read_split(root, s)) for s in ("train", "val", "test"))
+    held_out = hml.read_split(root, sc.HELD_OUT_SPLIT)
+    meta = json.loads((root / sc.METADATA_FILE).read_text())
+    assert meta["per_pair"] == 2 and "run+clap" in meta["held_out_pairs"]
+    # Motion IDs cp_<lower>-<upper>_<k> (dataset IDs take no "+"), per_pair of each pair of these families,
+    # HELD_OUT_PER_PAIR of the held-out pair run+clap.
+    counts = {("walk", "wave"): 2, ("walk", "clap"): 2, ("run", "wave"): 2, ("run", "clap"): sc.HELD_OUT_PER_PAIR}
+    expected = {sc.motion_id(composition_name(lower, upper), k): (lower, upper, k)
+                for (lower, upper), count in counts.items() for k in range(count)}
+    assert sc.motion_id("walk+wave", 3) == "cp_walk-wave_0003"
+    composed = sorted(m for m in hml.read_split(root, "all") if m.startswith("cp_"))
+    assert composed == sorted(expected)
+    # A held-out pair: in its own split only, never in train / val / test.
+    assert held_out == [sc.motion_id("run+clap", k) for k in range(sc.HELD_OUT_PER_PAIR)]
+    assert not set(held_out) & (train | val | test)
+    for motion_id, (lower, upper, k) in expected.items():
+        pair = composition_name(lower, upper)
+        info = meta["motions"][motion_id]
+        assert info["source"] == "composition" and info["family"] == pair, info
+        assert set(info["params"]) == {lower, upper} and info["held_out"] == (pair == "run+clap"), info
+        if pair != "run+clap":
+            assert motion_id in {"train": train, "val": val, "test": test}[sc.split_of(pair, k)]
+        features, joints, captions = load(root, motion_id)
+        assert joints.shape == (features.shape[0], 22, 3) and np.all(np.isfinite(features))
+        assert len(captions) == 6 and len({c.caption for c in captions}) == 6
+        for caption in captions:
+            assert caption.is_whole_clip
+            for family in (lower, upper):
+                assert lemmas(caption) & actions[family].KEYWORDS, (family, caption.caption)
+    generated = sc.generate_composition(0, "walk", "wave", 1)
+    assert generated.motion_id == sc.motion_id("walk+wave", 1) and generated.family == "walk+wave"
+    stored = load(root, generated.motion_id)[2]
+    assert [c.caption for c in generated.captions] == [c.caption for c in stored]
+    rows = {row[0]: row for row in summary.rows}
+    assert rows["compositions"][1] == 6 and rows["held-out pairs"][1] == sc.HELD_OUT_PER_PAIR
+    # The single-family motions are those of a corpus without compositions.
+    plain = tmp_path / "plain"
+    sc.build_starter_corpus(plain, seed=0, per_family=2, per_pair=0, transitions=0, deepmimic=False,
+                            families=families, progress=False)
+    assert hml.read_split(plain, "all") == [m for m in hml.read_split(root, "all") if m.startswith("sp_")]
+    for motion_id in hml.read_split(plain, "all"):
+        assert (plain / f"new_joint_vecs/{motion_id}.npy").read_bytes() == (
+            root / f"new_joint_vecs/{motion_id}.npy").read_bytes()
+
+
+def test_generate_all_in_worker_processes_equals_one_process(monkeypatch):
+    # 40 jobs: two chunks of the pool (32 + 8), so the chunks' order is checked too.
+    jobs = [("family", family, k) for family in ("raise_arms", "squat", "sit", "wave") for k in range(10)]
+    monkeypatch.setattr(sc, "PARALLEL_MIN_MOTIONS", 0)  # the pool even for a few jobs
+    serial = sc.generate_all(0, jobs, workers=1)
+    parallel = sc.generate_all(0, jobs, workers=2)
+    assert [m.motion_id for m in serial] == [sc.motion_id(f, k) for _, f, k in jobs]
+    assert [m.motion_id for m in parallel] == [m.motion_id for m in serial]
+    for one, two in zip(serial, parallel):
+        np.testing.assert_array_equal(one.joints, two.joints, err_msg=one.motion_id)
+        assert one.joints.dtype == two.joints.dtype
+        assert one.captions == two.captions and one.params == two.params and one.split == two.split
 
 
 def test_refuses_bad_arguments_and_a_non_empty_folder(tmp_path):
-    for kwargs, message in (({"size": 0}, "--size"), ({"size": -3}, "--size"), ({"seed": -1}, "--seed"),
-                            ({"size": 2.5}, "--size"), ({"transitions": -1}, "--transitions")):
+    for kwargs, message in (({"per_family": 0}, "--per_family"), ({"per_family": -3}, "--per_family"),
+                            ({"per_family": 2.5}, "--per_family"), ({"per_pair": -1}, "--per_pair"),
+                            ({"seed": -1}, "--seed"), ({"transitions": -1}, "--transitions"),
+                            ({"families": ["walk", "moonwalk"]}, "moonwalk"),
+                            ({"families": []}, "--families: give at least one family")):
         with pytest.raises(T2LMError, match=message):
             sc.build_starter_corpus(tmp_path / "out", progress=False, **kwargs)
         assert not (tmp_path / "out").exists()
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "keep.txt").write_text("mine")
     with pytest.raises(T2LMError, match="--overwrite"):
-        sc.build_starter_corpus(tmp_path / "full", size=3, progress=False)
+        sc.build_starter_corpus(tmp_path / "full", per_family=1, families=["wave"], progress=False)
     assert (tmp_path / "full" / "keep.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]
 
 
 def test_without_pybullet_the_deepmimic_clips_are_skipped_with_a_note(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(sc, "pybullet_available", lambda: False)
-    summary = sc.build_starter_corpus(tmp_path / "out", size=4, transitions=0, progress=False)
+    summary = sc.build_starter_corpus(tmp_path / "out", per_family=1, per_pair=0, transitions=0,
+                                      families=["walk", "wave"], progress=False)
     assert "pybullet is not installed" in capsys.readouterr().out
     assert "pybullet" in summary.table() and "deepmimic" not in {row[0] for row in summary.rows}
     assert not (tmp_path / "out" / "deepmimic.txt").exists() and not (tmp_path / "out" / "transitions.txt").exists()
-    assert len(hml.read_split(tmp_path / "out", "all")) == 4
+    assert sorted(hml.read_split(tmp_path / "out", "all")) == ["sp_walk_0000", "sp_walk_0001", "sp_wave_0000"]
 
 
 def test_chained_sequences_sit_and_rise_only_at_their_ends():

@@ -18,13 +18,16 @@ from t2lm_jax.train import text2code as stage  # noqa: E402
 from t2mgpt_reference import HumanVQVAE  # noqa: E402
 
 SHAPE = dict(input_dim=263, width=32, code_dim=16, codebook_size=24, levels=2, depth=2, growth=3)
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added.
+CORPUS_FAMILIES = ("walk", "run", "jump", "turn", "squat", "sit", "wave", "clap")
 
 
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory):
     base = tmp_path_factory.mktemp("t2mgpt")
     root = base / "starter"
-    build_starter_corpus(root, seed=5, size=32, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=5, per_family=4, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)
     torch.manual_seed(0)
     reference = HumanVQVAE(**SHAPE)
     with torch.no_grad():
@@ -66,9 +69,11 @@ def test_text_to_code_export_and_generate_take_one_book(imported, capsys):
     state = stage.train_and_evaluate(config, workdir)
     assert int(state.step) == 4
     model_dir = stage.export_model(workdir, imported["base"] / "model")
-    motion = Generator.load(model_dir).generate([Prompt("a person walks forward", 48),
-                                                 Prompt("then jumps", 40)], seed=0)
-    assert motion.joints.shape == (88, 22, 3) and all(codes.shape[1] == 1 for codes in motion.codes)
+    generator = Generator.load(model_dir)
+    step = generator.model.frames_per_code  # the shortest length the model allows (from its corpus), whole codes
+    short = -(-max(40, generator.model.min_frames) // step) * step
+    motion = generator.generate([Prompt("a person walks forward", 48), Prompt("then jumps", short)], seed=0)
+    assert motion.joints.shape == (48 + short, 22, 3) and all(codes.shape[1] == 1 for codes in motion.codes)
     assert np.isfinite(motion.joints).all()
 
 

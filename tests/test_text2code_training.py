@@ -27,6 +27,8 @@ from t2lm_jax.train.vqvae import train_and_evaluate as train_vqvae
 
 MAX_FRAMES = 64  # few distinct window lengths: few encoder compilations
 TEXT_TOKENS = 12  # the text-to-code model attends to this many MiniLM token states (the demo model's design)
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added.
+CORPUS_FAMILIES = ("walk", "run", "jump", "turn", "squat", "sit", "wave", "clap")
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +36,8 @@ def runs(tmp_path_factory):
     """A tiny VQ-VAE run, then a tiny text-to-code run on its codes (text cache in a temporary folder)."""
     base = tmp_path_factory.mktemp("t2m")
     root = base / "starter"
-    build_starter_corpus(root, seed=5, size=32, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=5, per_family=4, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)
     vqvae_config = vqvae_configs.get_config("tiny")
     vqvae_config.data.root = str(root)
     vqvae_config.data.batch_size = 8

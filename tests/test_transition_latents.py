@@ -30,6 +30,8 @@ FRAMES = 4  # frames per code step of the tiny configs
 WIDTH = 16  # one small shape for every model here, so eagerly compiled ops are shared between the tests
 MODEL = VQVAEConfig.from_mapping({**vqvae_configs.get_config("tiny").model, "width": WIDTH, "code_dim": WIDTH})
 QUANTIZER = QuantizerConfig(num_books=2, codebook_size=16, code_dim=WIDTH)
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added.
+CORPUS_FAMILIES = ("walk", "run", "jump", "squat", "wave", "clap")
 
 
 # ----------------------------------------------------------------------------- substitution
@@ -218,7 +220,8 @@ def test_bad_transition_settings_name_the_flag():
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
     root = tmp_path_factory.mktemp("corpus") / "starter"
-    build_starter_corpus(root, seed=3, size=24, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=3, per_family=3, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)
     return root
 
 

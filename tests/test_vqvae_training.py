@@ -14,12 +14,15 @@ from t2lm_jax.train.vqvae import build_vqvae, train_and_evaluate
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = "vqvae:tiny"  # the packaged config file, found from any working directory
+# The corpus' families: a fixed list, so that the corpus does not grow as families are added.
+CORPUS_FAMILIES = ("walk", "run", "jump", "turn", "squat", "sit", "wave", "clap")
 
 
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory):
     root = tmp_path_factory.mktemp("corpus") / "starter"
-    build_starter_corpus(root, seed=3, size=48, transitions=0, deepmimic=False, progress=False)
+    build_starter_corpus(root, seed=3, per_family=5, per_pair=0, transitions=0, deepmimic=False, progress=False,
+                         families=CORPUS_FAMILIES)
     return root
 
 

@@ -218,7 +218,7 @@ class PoseTrack:
         self._add(_ELBOW[side], 0, -np.asarray(value), t)
 
 
-def _euler_matrices(angles: np.ndarray) -> np.ndarray:
+def euler_matrices(angles: np.ndarray) -> np.ndarray:
     """[..., 3] Euler (x, y, z) -> [..., 3, 3] as Rz @ Rx @ Ry."""
     cx, cy, cz = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
     sx, sy, sz = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
@@ -229,10 +229,11 @@ def _euler_matrices(angles: np.ndarray) -> np.ndarray:
     return rz @ rx @ ry
 
 
-def body_frame_joints(track: PoseTrack, body: Body) -> np.ndarray:
-    """[T, 22, 3] joint positions with the pelvis at the origin, heading applied."""
-    local = _euler_matrices(track.angles)
-    heading = _euler_matrices(np.stack([np.zeros_like(track.heading), track.heading,
+def body_frame_pose(track: PoseTrack, body: Body) -> tuple[np.ndarray, np.ndarray]:
+    """([T, 22, 3, 3] world rotations, [T, 22, 3] joint positions) with the pelvis at the origin, heading
+    applied."""
+    local = euler_matrices(track.angles)
+    heading = euler_matrices(np.stack([np.zeros_like(track.heading), track.heading,
                                         np.zeros_like(track.heading)], -1))
     offsets = body.rest_offsets
     world_rot = np.zeros_like(local)
@@ -242,7 +243,12 @@ def body_frame_joints(track: PoseTrack, body: Body) -> np.ndarray:
         parent = PARENTS[joint]
         world_rot[:, joint] = world_rot[:, parent] @ local[:, joint]
         positions[:, joint] = positions[:, parent] + world_rot[:, parent] @ offsets[joint]
-    return positions
+    return world_rot, positions
+
+
+def body_frame_joints(track: PoseTrack, body: Body) -> np.ndarray:
+    """[T, 22, 3] joint positions with the pelvis at the origin, heading applied."""
+    return body_frame_pose(track, body)[1]
 
 
 def realize(track: PoseTrack, body: Body, start_xz=(0.0, 0.0)) -> np.ndarray:

@@ -1,34 +1,45 @@
 """The starter corpus: a text-labelled motion dataset built offline, in the HumanML3D layout.
 
-`build_starter_corpus(out)` writes one folder (`humanml3d.write_folder` layout) with three sources:
+`build_starter_corpus(out)` writes one folder (`humanml3d.write_folder` layout) with four sources:
 
-* `size` procedural single-action motions `sp_000000`, ... (families from `procedural.families()`,
-  chosen by a fixed weighted cycle; motion i from `np.random.default_rng([seed, i])`: a fresh
-  `Body.sample(rng)`, then the family generator with the same rng; `caps.CAPTIONS_PER_MOTION` (6)
-  captions from `default_rng([seed, i, 1])`). Splits `train`/`val`/`test` (80/10/10, stratified per
-  family, a pure function of the index).
+* procedural single-action motions: `weight x per_family` motions `sp_<family>_<k>` of every family
+  (`t2lm_jax.corpus.actions.registry()`, the family specs' weights). Motion k of family f comes from
+  `np.random.default_rng([seed, crc32(f), k])` (a fresh `Body.sample(rng)`, then the family's generator
+  with the same rng; `caps.CAPTIONS_PER_MOTION` (6) captions from `default_rng([seed, crc32(f), k, 1])`) and
+  its split train / val / test (8 / 1 / 1 of every 10 consecutive k) is a function of (f, k) alone: adding
+  a family, or changing another, leaves every existing motion file and split as it was.
+* compositions (`t2lm_jax.corpus.compose`): `per_pair` motions `cp_<lower>-<upper>_<k>` of every pair of
+  `t2lm_jax.families.compositions.pairs()`, seeded and split in the same way by the pair's name; the
+  held-out pairs (`HELD_OUT_PAIRS`) get HELD_OUT_PER_PAIR motions in their own split `heldout_pairs` and none
+  in train / val / test, so a model trained on the corpus never sees them.
 * the DeepMimic clips of pybullet (optional extra: skipped with a printed note if pybullet is
   missing), each with its left-right mirror ("M_" prefix) and random crops of the longer clips, in
   their own split `deepmimic`.
-* `transitions` procedural sequences `tr_000` ... chaining 2 or 3 different actions of one body
+* `transitions` procedural sequences `tr_000` ... chaining 2 or 3 different actions of one body, drawn
+  from all the families (so these, unlike the motions above, change when a family is added)
   (`chain` + `realize`; a "sit" that starts seated only first, one that ends seated only last), in
   their own split `transitions`; each text file holds `caps.CAPTIONS_PER_MOTION` (6) whole-sequence
   captions and one line per segment with its time range; `transitions.json` lists per ID the
   segments' family, params, captions and frame ranges [start, end) in the stored (feature) frames.
 
-`all` lists every motion. Mean/Std are over the single-action motions (train, val, test, deepmimic).
+`all` lists every motion. Mean/Std are over train, val, test and deepmimic.
 `metadata.json` records the source, family and params of every motion. new_joints holds the joints
 recovered from the features (`features_to_joints`), as HumanML3D's script saves them.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import importlib.util
 import json
+import multiprocessing
+import os
 import time
+import zlib
 from pathlib import Path
-from typing import Callable, Mapping, Optional, Sequence
+from types import ModuleType
+from typing import Mapping, Optional, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -36,17 +47,21 @@ from tqdm import tqdm
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.corpus import captions as caps
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.families.compositions import HELD_OUT_PAIRS, composition_name, is_composition, is_held_out, split_name
+from t2lm_jax.families.compositions import pairs as composition_pairs
 from t2lm_jax.files import check_output_folder
 
-DEFAULT_SIZE = 3000
+DEFAULT_PER_FAMILY = 150
+DEFAULT_PER_PAIR = 16
 DEFAULT_TRANSITIONS = 32
+# Motions of each held-out composition pair (split HELD_OUT_SPLIT only, never train / val / test).
+HELD_OUT_PER_PAIR = 10
+HELD_OUT_SPLIT = "heldout_pairs"
 # Clips are padded to a multiple of this many frames before `joints_to_features` (one compilation
 # per bucket, ~3 s each on a 2-core CPU; the padded compute is ~1.5 ms per clip either way, measured:
 # 300 clips of 40..196 frames took 11.1 s with 64-frame buckets, 3.3 s with 256).
 LENGTH_BUCKET = 256
 BLEND_FRAMES = 10
-# Families drawn more often than once per cycle (more parameter combinations to cover).
-FAMILY_WEIGHTS = {"walk": 2}
 SPLIT_PATTERN = ("train",) * 8 + ("val", "test")
 # Motions `HumanML3DDataset` keeps by default: 40 <= T < 200 (feature frames; it then takes windows of
 # at most 196 frames).
@@ -54,11 +69,15 @@ READER_MIN_FRAMES, READER_MAX_FRAMES = 40, 200
 # DeepMimic crops: clips with enough frames for a crop of at least this many joint frames.
 CROP_MIN_FRAMES = READER_MIN_FRAMES + 1
 MAX_CROPS_PER_CLIP = 3
+# Draws of a composition's two actions until the upper one fits the lower one's duration.
+COMPOSITION_ATTEMPTS = 30
 TRANSITIONS_FILE = "transitions.json"
 METADATA_FILE = "metadata.json"
 _CAPTION_STREAM, _TRANSITION_STREAM, _CROP_STREAM = 1, 2, 3
+# Below this many motions the build generates in this process; above, in one worker process per core.
+PARALLEL_MIN_MOTIONS = 200
 
-Registry = Mapping[str, Callable]
+Registry = Mapping[str, ModuleType]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -66,25 +85,39 @@ Registry = Mapping[str, Callable]
 # ----------------------------------------------------------------------------------------------------
 
 
-def family_cycle(names: Sequence[str], weights: Mapping[str, int] = FAMILY_WEIGHTS) -> list[str]:
-    """The fixed order families are drawn in: each name `weights.get(name, 1)` times, interleaved."""
-    names = list(names)
-    rounds = max([int(weights.get(n, 1)) for n in names] + [1])
-    return [n for r in range(rounds) for n in names if int(weights.get(n, 1)) > r]
+def stream_of(name: str) -> int:
+    """The random stream of a family or a composition: its name's CRC-32 (stable across runs and machines)."""
+    return zlib.crc32(name.encode("utf-8"))
 
 
-def split_of(index: int, cycle_length: int) -> str:
-    """train/val/test of procedural motion `index`: 8/1/1 per 10 draws of each cycle position."""
-    position, round_ = index % cycle_length, index // cycle_length
-    return SPLIT_PATTERN[(round_ + position) % len(SPLIT_PATTERN)]
+def split_of(name: str, k: int) -> str:
+    """train / val / test of motion `k` of family (or composition) `name`: 8 / 1 / 1 of every 10 consecutive
+    k, the pattern rotated by the name's stream so that families do not share their val and test indices."""
+    return SPLIT_PATTERN[(k + stream_of(name)) % len(SPLIT_PATTERN)]
 
 
-def _registry(registry: Optional[Registry]) -> dict:
+def motion_id(name: str, k: int) -> str:
+    """"sp_walk_0003" (motion 3 of the walk family); compositions "cp_walk-wave_0003" (dataset IDs take no "+";
+    family names have no "-")."""
+    if is_composition(name):
+        return "cp_{}-{}_{:04d}".format(*split_name(name), k)
+    return f"sp_{name}_{k:04d}"
+
+
+def _registry(registry: Optional[Registry], families: Optional[Sequence[str]] = None) -> dict:
+    """name -> action module (`t2lm_jax.corpus.actions.registry()` by default), restricted to `families`."""
     if registry is None:
-        from t2lm_jax.corpus import families
+        from t2lm_jax.corpus.actions import registry as action_registry
 
-        registry = families()
+        registry = action_registry()
     registry = dict(registry)
+    if families is not None:
+        if not list(families):
+            raise T2LMError("--families: give at least one family")
+        unknown = [name for name in families if name not in registry]
+        if unknown:
+            raise T2LMError(f"--families: unknown family {unknown[0]!r} (known: {', '.join(registry)})")
+        registry = {name: registry[name] for name in registry if name in set(families)}
     if not registry:
         raise T2LMError("no action families to build the starter corpus from")
     return registry
@@ -92,7 +125,8 @@ def _registry(registry: Optional[Registry]) -> dict:
 
 @dataclasses.dataclass
 class GeneratedMotion:
-    """One generated motion before feature extraction: world joints [T, 22, 3] and its captions."""
+    """One generated motion before feature extraction: world joints [T, 22, 3] and its captions. `family`
+    is a family's name or a composition's ("walk+wave"; its params keyed by its two families)."""
 
     motion_id: str
     family: str
@@ -106,22 +140,108 @@ def _public(params: dict) -> dict:
     return {k: v for k, v in params.items() if not str(k).startswith("_")}
 
 
-def generate_procedural(seed: int, index: int, registry: Optional[Registry] = None) -> GeneratedMotion:
-    """Procedural motion `index` of the corpus with this seed (independent of every other index)."""
+def generate_procedural(seed: int, family: str, k: int, registry: Optional[Registry] = None) -> GeneratedMotion:
+    """Motion `k` of `family` in the corpus of this seed: a fresh `Body.sample` and the family's generator,
+    both from `default_rng([seed, stream_of(family), k])` (independent of every other motion and of which
+    other families exist), captions from `default_rng([seed, stream_of(family), k, 1])`."""
     from t2lm_jax.corpus.body import Body, realize
 
-    registry = _registry(registry)
-    cycle = family_cycle(list(registry))
-    family = cycle[index % len(cycle)]
-    rng = np.random.default_rng([seed, index])
+    modules = _registry(registry)
+    if family not in modules:
+        raise T2LMError(f"unknown motion family {family!r} (known: {', '.join(modules)})")
+    module = modules[family]
+    rng = np.random.default_rng([seed, stream_of(family), k])
     body = Body.sample(rng)
-    sample = registry[family](rng, body)
+    sample = module.generate(rng, body)
     if sample.family != family:
         raise T2LMError(f"generator {family!r} returned a sample of family {sample.family!r}")
     joints = realize(sample.track, body)
-    captions = caps.captions_for(sample, np.random.default_rng([seed, index, _CAPTION_STREAM]))
-    return GeneratedMotion(f"sp_{index:06d}", family, dict(sample.params), joints, captions,
-                           split_of(index, len(cycle)))
+    captions = caps.captions_for(sample, np.random.default_rng([seed, stream_of(family), k, _CAPTION_STREAM]))
+    return GeneratedMotion(motion_id(family, k), family, dict(sample.params), joints, captions, split_of(family, k))
+
+
+def generate_composition(seed: int, lower: str, upper: str, k: int,
+                         registry: Optional[Registry] = None) -> GeneratedMotion:
+    """Composed motion `k` of the pair (lower, upper) (`t2lm_jax.corpus.compose`): one body, the two actions
+    drawn from `default_rng([seed, stream_of("lower+upper"), k])` until the upper fits the lower's duration;
+    held-out pairs go to HELD_OUT_SPLIT."""
+    from t2lm_jax.corpus.body import Body, realize
+    from t2lm_jax.corpus.compose import compose, composition_captions
+
+    modules = _registry(registry)
+    for family in (lower, upper):
+        if family not in modules:
+            raise T2LMError(f"unknown motion family {family!r} (known: {', '.join(modules)})")
+    name = composition_name(lower, upper)
+    rng = np.random.default_rng([seed, stream_of(name), k])
+    body = Body.sample(rng)
+    for _ in range(COMPOSITION_ATTEMPTS):
+        lower_sample = modules[lower].generate(rng, body)
+        upper_sample = modules[upper].generate(rng, body)
+        composed = compose(lower_sample, upper_sample, modules[upper].parts(upper_sample.params), rng)
+        if composed is not None:
+            break
+    else:
+        raise T2LMError(f"composition {name}: no {upper} fitted within a {lower} in {COMPOSITION_ATTEMPTS} draws")
+    joints = realize(composed.track, body)
+    captions = composition_captions(lower_sample, upper_sample, modules[lower], modules[upper],
+                                    np.random.default_rng([seed, stream_of(name), k, _CAPTION_STREAM]))
+    params = {family: _public(values) for family, values in composed.params.items()}
+    split = HELD_OUT_SPLIT if is_held_out(lower, upper) else split_of(name, k)
+    return GeneratedMotion(motion_id(name, k), name, params, joints, captions, split)
+
+
+def procedural_jobs(registry: Registry, per_family: int, per_pair: int) -> list[tuple]:
+    """What the corpus generates: ("family", name, k) for k < weight x per_family of every family, then
+    ("composition", lower, upper, k) for k < per_pair (HELD_OUT_PER_PAIR for held-out pairs, when per_pair > 0)
+    of every composition pair whose two families are in the registry."""
+    from t2lm_jax.families import specs
+
+    table = specs()
+    jobs = [("family", name, k) for name in registry for k in range(int(table[name].weight) * per_family)]
+    if per_pair > 0:
+        for lower, upper in composition_pairs():
+            if lower in registry and upper in registry:
+                count = HELD_OUT_PER_PAIR if is_held_out(lower, upper) else per_pair
+                jobs += [("composition", lower, upper, k) for k in range(count)]
+    return jobs
+
+
+def _run_job(seed: int, job: tuple, registry: Optional[Registry] = None) -> GeneratedMotion:
+    if job[0] == "family":
+        return generate_procedural(seed, job[1], job[2], registry)
+    return generate_composition(seed, job[1], job[2], job[3], registry)
+
+
+def _run_jobs_in_worker(seed: int, jobs: Sequence[tuple]) -> list:
+    return [_run_job(seed, job) for job in jobs]
+
+
+def generate_all(seed: int, jobs: Sequence[tuple], registry: Optional[Registry] = None,
+                 progress: bool = False, workers: Optional[int] = None) -> list[GeneratedMotion]:
+    """Every job's motion, in the jobs' order. With the default registry and more than PARALLEL_MIN_MOTIONS
+    jobs, in `workers` (default: the CPU count) processes; each motion depends only on (seed, job), so the
+    result is the same either way."""
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    bar = tqdm(total=len(jobs), desc="procedural motions", unit="motion", disable=not progress)
+    if registry is not None or workers <= 1 or len(jobs) < PARALLEL_MIN_MOTIONS:
+        out = []
+        for job in jobs:
+            out.append(_run_job(seed, job, registry))
+            bar.update()
+        bar.close()
+        return out
+    chunk = 32
+    chunks = [list(jobs[i:i + chunk]) for i in range(0, len(jobs), chunk)]
+    results = [None] * len(chunks)
+    context = multiprocessing.get_context("spawn")  # no fork of a process that may hold JAX's threads
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = {pool.submit(_run_jobs_in_worker, seed, part): i for i, part in enumerate(chunks)}
+        for future in concurrent.futures.as_completed(futures):
+            results[futures[future]] = future.result()
+            bar.update(len(chunks[futures[future]]))
+    bar.close()
+    return [motion for part in results for motion in part]
 
 
 @dataclasses.dataclass
@@ -150,7 +270,7 @@ def generate_transition(seed: int, index: int, registry: Optional[Registry] = No
     samples = []
     for position, name in enumerate(chosen):
         for _ in range(50):
-            sample = registry[name](rng, body)
+            sample = registry[name].generate(rng, body)
             if _fits_in_chain(sample, position, count):
                 break
         else:
@@ -309,8 +429,9 @@ class CorpusSummary:
         return "\n".join(lines)
 
 
-def _check_args(out, seed, size, transitions, overwrite) -> Path:
-    for name, value, low in (("seed", seed, 0), ("size", size, 1), ("transitions", transitions, 0)):
+def _check_args(out, seed, per_family, per_pair, transitions, overwrite) -> Path:
+    for name, value, low in (("seed", seed, 0), ("per_family", per_family, 1), ("per_pair", per_pair, 0),
+                             ("transitions", transitions, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise T2LMError(f"--{name} must be an integer >= {low}, got {value!r}")
     if out is None or str(out) == "":
@@ -325,23 +446,28 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {value!r}")
 
 
-def build_starter_corpus(out, seed: int = 0, size: int = DEFAULT_SIZE, overwrite: bool = False,
-                         progress: bool = True, transitions: int = DEFAULT_TRANSITIONS,
-                         deepmimic: bool = True, registry: Optional[Registry] = None) -> CorpusSummary:
+def build_starter_corpus(out, seed: int = 0, per_family: int = DEFAULT_PER_FAMILY, per_pair: int = DEFAULT_PER_PAIR,
+                         overwrite: bool = False, progress: bool = True, transitions: int = DEFAULT_TRANSITIONS,
+                         deepmimic: bool = True, registry: Optional[Registry] = None,
+                         families: Optional[Sequence[str]] = None, workers: Optional[int] = None) -> CorpusSummary:
     """Builds the starter corpus folder at `out` (see the module docstring) and returns its summary.
 
     Everything is generated and validated first, then written to a temporary sibling folder that
-    replaces `out` in one rename; a non-empty `out` is an error unless `overwrite`.
-    `registry` (family -> generator) defaults to `procedural.families()`.
+    replaces `out` in one rename; a non-empty `out` is an error unless `overwrite`. `registry` (family ->
+    action module) defaults to `t2lm_jax.corpus.actions.registry()`; `families` restricts it (and the
+    compositions to pairs of those families).
     """
     started = time.perf_counter()
-    out = _check_args(out, seed, size, transitions, overwrite)
-    registry = _registry(registry)
+    out = _check_args(out, seed, per_family, per_pair, transitions, overwrite)
+    default_registry = registry is None
+    registry = _registry(registry, families)
     stage_seconds, notes = {}, []
 
     tick = time.perf_counter()
-    procedural = [generate_procedural(seed, i, registry)
-                  for i in tqdm(range(size), desc="procedural motions", unit="motion", disable=not progress)]
+    jobs = procedural_jobs(registry, per_family, per_pair)
+    # Jobs name their families, so a build restricted by `families` still runs on the default registry (and in
+    # worker processes); a registry passed in is used as it is, in this process.
+    procedural = generate_all(seed, jobs, None if default_registry else registry, progress, workers)
     stage_seconds["generate"] = time.perf_counter() - tick
 
     tick = time.perf_counter()
@@ -363,16 +489,24 @@ def build_starter_corpus(out, seed: int = 0, size: int = DEFAULT_SIZE, overwrite
 
     tick = time.perf_counter()
     motions, metadata = {}, {}
-    splits = {"train": [], "val": [], "test": [], "deepmimic": [], "transitions": []}
+    splits = {"train": [], "val": [], "test": [], HELD_OUT_SPLIT: [], "deepmimic": [], "transitions": []}
     rows: dict[str, list[int]] = {name: [0] * 6 for name in registry}
+    rows.update({"compositions": [0] * 6, "held-out pairs": [0] * 6})
     results = iter(computed)
     for motion in procedural:
         features, recovered = next(results)
         motions[motion.motion_id] = (features, recovered, motion.captions)
         splits[motion.split].append(motion.motion_id)
-        metadata[motion.motion_id] = {"source": "procedural", "family": motion.family,
-                                      "params": _public(motion.params)}
-        _count_row(rows[motion.family], features.shape[0], motion.split)
+        if is_composition(motion.family):
+            held_out = motion.split == HELD_OUT_SPLIT
+            metadata[motion.motion_id] = {"source": "composition", "family": motion.family, "params": motion.params,
+                                          "held_out": held_out}
+            _count_row(rows["held-out pairs" if held_out else "compositions"], features.shape[0],
+                       None if held_out else motion.split)
+        else:
+            metadata[motion.motion_id] = {"source": "procedural", "family": motion.family,
+                                          "params": _public(motion.params)}
+            _count_row(rows[motion.family], features.shape[0], motion.split)
     if clips:
         rows["deepmimic"] = [0] * 6
     for motion_id, _, clip_captions, meta in clips:
@@ -405,8 +539,9 @@ def build_starter_corpus(out, seed: int = 0, size: int = DEFAULT_SIZE, overwrite
     extra_files = {
         TRANSITIONS_FILE: json.dumps({"fps": hml.FPS, "blend_frames": BLEND_FRAMES, "sequences": references},
                                      indent=1, default=_json_default),
-        METADATA_FILE: json.dumps({"seed": seed, "size": size, "motions": metadata}, indent=1,
-                                  default=_json_default),
+        METADATA_FILE: json.dumps({"seed": seed, "per_family": per_family, "per_pair": per_pair,
+                                   "held_out_pairs": [composition_name(*pair) for pair in HELD_OUT_PAIRS],
+                                   "motions": metadata}, indent=1, default=_json_default),
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     hml.write_folder(out, motions, splits, mean_std=mean_std, overwrite=overwrite, extra_files=extra_files)
@@ -425,7 +560,8 @@ def _count_row(row: list, frames: int, split: Optional[str]) -> None:
 
 
 __all__ = [
-    "DEFAULT_SIZE", "DEFAULT_TRANSITIONS", "CorpusSummary", "GeneratedMotion", "GeneratedSequence",
-    "build_starter_corpus", "deepmimic_motions", "family_cycle", "features_and_joints", "generate_procedural",
-    "generate_transition", "split_of",
+    "DEFAULT_PER_FAMILY", "DEFAULT_PER_PAIR", "DEFAULT_TRANSITIONS", "HELD_OUT_SPLIT", "CorpusSummary",
+    "GeneratedMotion", "GeneratedSequence", "build_starter_corpus", "deepmimic_motions", "features_and_joints",
+    "generate_all", "generate_composition", "generate_procedural", "generate_transition", "motion_id",
+    "procedural_jobs", "split_of", "stream_of",
 ]

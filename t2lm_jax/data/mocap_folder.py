@@ -134,14 +134,15 @@ def caption_tokens(text: str) -> tuple[str, ...]:
     """HumanML3D-style 'word/POS' tokens of a caption: words the starter corpus' lexicon knows get its lemma
     and part of speech, others their lower-case form and OTHER (what the evaluator's word vectorizer reads
     for an unknown part of speech)."""
-    from t2lm_jax.corpus.captions import LEXICON
+    from t2lm_jax.corpus.phrasing import lexicon
 
+    table = lexicon()
     tokens = []
     for piece in text.split():
         word = piece.strip(",.;:!?\"'()").lower()
         if not word:
             continue
-        lemma, tags = LEXICON.get(word, (word, ("OTHER",)))
+        lemma, tags = table.get(word, (word, ("OTHER",)))
         tokens.append(f"{lemma}/{tags[0]}")
     return tuple(tokens)
 

@@ -1,6 +1,11 @@
-"""Evaluation: the metrics (`metrics`), the single-action and long-term protocols (`protocol`), the
-text-following protocol by action family (`families`) and the VQ-VAE reconstruction report
-(`reconstruction`). The evaluator they score with is `t2lm_jax.evaluator`; its names are exported here too."""
+"""Evaluation: the metrics (`metrics`), the single-action and long-term protocols (`protocol`), text
+following by action family (the segment's `kinematics`, one detector module per family in `detectors`, their
+`detection` results, the judge and its calibration in `families`, the protocol in `text_following`) and the
+VQ-VAE reconstruction report (`reconstruction`). The evaluator they score with is `t2lm_jax.evaluator`; its
+names are exported here too.
+
+`t2lm_jax.eval.text_following` is the protocol function here (a public name), which hides the submodule of
+the same name as an attribute: import the module's names with `from t2lm_jax.eval.text_following import ...`."""
 
 from t2lm_jax import evaluator
 from t2lm_jax.evaluator import (  # noqa: F401  (re-exported: __all__ adds evaluator.__all__)
@@ -64,19 +69,10 @@ from t2lm_jax.eval.metrics import (
     transition_windows,
     window_embeddings_metrics,
 )
-from t2lm_jax.eval.families import (
-    Detection,
-    Judgement,
-    Kinematics,
-    calibrate,
-    calibration_markdown,
-    detect,
-    detect_all,
-    judge,
-    load_prompt_streams,
-    text_following,
-    text_following_markdown,
-)
+from t2lm_jax.eval.detection import Detection, Judgement
+from t2lm_jax.eval.families import calibrate, calibration_markdown, detect, detect_all, judge
+from t2lm_jax.eval.kinematics import Kinematics
+from t2lm_jax.eval.text_following import load_prompt_streams, text_following, text_following_markdown
 
 __all__ = [
     "Detection",

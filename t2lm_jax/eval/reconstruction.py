@@ -57,6 +57,7 @@ def family_reconstruction(autoencoder, data_root: str | Path, split: str = "val"
     autoencoder: a model folder's `T2LMModel` or a training run's `VQVAERun`: anything with frames_per_code,
     the feature normalisation mean / std [D] and `reconstruct(normalised [B, T, D]) -> normalised [B, T, D]`."""
     from t2lm_jax.eval import families as detectors
+    from t2lm_jax.families import family_names
 
     root = Path(data_root)
     split_file = root / f"{split}.txt"
@@ -84,7 +85,7 @@ def family_reconstruction(autoencoder, data_root: str | Path, split: str = "val"
         errors = joint_errors(np.asarray(features_to_joints(raw)), recon_joints)
         info = metadata.get(motion_id, {})
         family = info.get("family") or info.get("source") or "unlabelled"
-        if judge and info.get("source") == "procedural" and family in detectors.FAMILIES:
+        if judge and info.get("source") == "procedural" and family in family_names():
             verdict = detectors.judge(recon_joints, family, detectors.expected_from_params(family, info["params"]))
             errors["detected"] = float(verdict.passed)
             if not verdict.passed:
