@@ -1,6 +1,6 @@
 """Trains the bundled demo model on the starter corpus on a CPU and exports it into the package.
 
-    python3 -m t2lm_jax.cli prepare --out=data/starter --overwrite     # the starter corpus (~1 min)
+    python3 -m t2lm_jax.cli prepare --out=data/starter --overwrite     # the starter corpus (~3-6 min)
     python3 experiments/train_demo.py --data=data/starter --workdir=runs/demo
 
 Trains (`t2lm_jax.train.stages.train_and_evaluate`, what `t2lm train` runs) t2lm_jax/configs/vqvae.py:demo,
@@ -42,7 +42,9 @@ from t2lm_jax.train.stages import train_and_evaluate  # noqa: E402
 from t2lm_jax.train.text2code import export_model  # noqa: E402
 
 DEMO_DIR = REPO / "t2lm_jax" / "assets" / "demo_model"
-HELDOUT = REPO / "experiments" / "text_following" / "heldout.json"
+# The held-out text-following sets: the first 16 families, the 15 later ones, and compositions.
+HELDOUT_SETS = tuple(REPO / "experiments" / "text_following" / name
+                     for name in ("heldout.json", "heldout_new_families.json", "heldout_compositions.json"))
 
 
 def _last_eval(workdir: Path) -> dict:
@@ -142,23 +144,29 @@ def main() -> None:
     rows = family_reconstruction(generator.model, args.data, "val")
     lines += ["## Per-family reconstruction (VQ-VAE, validation split, whole motions, mm)", "",
               reconstruction_markdown(rows), ""]
-    streams = load_prompt_streams(HELDOUT)
-    clashes = corpus_caption_clashes(streams, args.data)
-    if clashes:
-        raise SystemExit(f"{HELDOUT}: prompts identical to captions of {args.data}: {clashes[:5]}")
+    streams = []
+    for path in HELDOUT_SETS:
+        these = load_prompt_streams(path)
+        clashes = corpus_caption_clashes(these, args.data)
+        if clashes:
+            raise SystemExit(f"{path}: prompts identical to captions of {args.data}: {clashes[:5]}")
+        streams += these
     results = text_following(generator, streams, seeds=(0, 1))
-    results.update(model=str(out), prompts=str(HELDOUT.relative_to(REPO)))
+    results.update(model=str(out), prompts=", ".join(str(path.relative_to(REPO)) for path in HELDOUT_SETS))
     report = text_following_markdown(results, title="Text following by family")
     write_text_atomic(Path(args.following), report)
     write_text_atomic(Path(args.following).with_suffix(".json"), to_json_text(results))
     summary = text_following_summary(results)
     lines += ["## Text following (held-out prompts, seeds 0 and 1)", "",
               f"{sum(len(s.items) for s in streams)} sentences in {len(streams)} streams of "
-              f"`experiments/text_following/heldout.json` (none repeats a corpus caption); full report with every "
-              f"failure in `{Path(args.following).name}`.", "",
+              f"{', '.join(f'`{path.name}`' for path in HELDOUT_SETS)} in experiments/text_following/ (none "
+              f"repeats a corpus caption); full report with every failure in `{Path(args.following).name}`.", "",
               "| family | " + " | ".join(f"seed {seed}" for seed in summary["overall"]) + " |",
               "|---|" + "---:|" * len(summary["overall"])]
-    for family, counts in [("all sentences", summary["overall"])] + sorted(summary["families"].items()):
+    extra = [("compositions (both parts)", summary["compositions"]), ("held-out pairs", summary["held_out_pairs"]),
+             ("counts up to 4, exact", summary["exact_counts"]), ("angles within +-20 deg", summary["angles"])]
+    for family, counts in ([("all sentences", summary["overall"])] + [row for row in extra if row[1]]
+                           + sorted(summary["families"].items()) + sorted(summary["pairs"].items())):
         lines.append(f"| {family} | " + " | ".join(f"{p}/{t} ({100 * p / t:.0f} %)" for p, t in counts.values())
                      + " |")
     Path(args.report).write_text("\n".join(lines) + "\n")

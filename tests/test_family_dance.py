@@ -1,65 +1,27 @@
-"""The dance family (step touches from side to side, a spin with the arms out): generator, captions and
-detector (fixed seeds; the numbers measured are in the docstrings)."""
+"""The dance family (step touches from side to side, a spin with the arms out) beyond the contract of
+tests/test_family_contract.py: step touches sway from side to side to the beat, the arm styles differ, a spin
+turns all the way around on the spot with the arms out, the captions state the style, the detector finds the
+dances of the DeepMimic clips (fixed seeds; the numbers measured are in the docstrings)."""
 
 import functools
 import importlib.util
 
+import family_samples
 import numpy as np
 import pytest
+from family_samples import FPS, foot_height, seeded
 
-from t2lm_jax.corpus.actions import dance, registry
-from t2lm_jax.corpus.body import ActionSample, Body, realize
+from t2lm_jax.corpus.body import ActionSample
 from t2lm_jax.corpus.captions import captions_for
-from t2lm_jax.corpus.phrasing import CaptionError, render, tag
+from t2lm_jax.corpus.phrasing import CaptionError
 from t2lm_jax.eval.detectors import detector
 from t2lm_jax.eval.kinematics import Kinematics, count_peaks
-from t2lm_jax.families import spec
 
 FAMILY = "dance"
-FEET = {"left": (7, 10), "right": (8, 11)}  # ankle, toe joints
 PELVIS, L_HIP, R_HIP, HEAD, L_SHOULDER, R_SHOULDER, L_WRIST, R_WRIST = 0, 1, 2, 15, 16, 17, 20, 21
-FPS = 20
 
-
-def body_for(seed):
-    return Body.sample(np.random.default_rng([1000, seed]))
-
-
-@functools.lru_cache(maxsize=None)
-def sample(seed):
-    body = body_for(seed)
-    action = dance.generate(np.random.default_rng([7, seed]), body)
-    return action, realize(action.track, body)
-
-
-def samples_where(number, **wanted):
-    found, seed = [], 0
-    while len(found) < number:
-        action, joints = sample(seed)
-        if all(action.params[key] == value for key, value in wanted.items()):
-            found.append((action, joints))
-        seed += 1
-    return found
-
-
-@functools.lru_cache(maxsize=None)
-def other_samples(per_family=3):
-    """A few motions of every other family."""
-    out = {}
-    for name, module in registry().items():
-        if name == FAMILY:
-            continue
-        items = []
-        for k in range(per_family):
-            body = Body.sample(np.random.default_rng([77, k]))
-            action = module.generate(np.random.default_rng([5, k]), body)
-            items.append((action, realize(action.track, body)))
-        out[name] = items
-    return out
-
-
-def foot_height(joints, side):
-    return joints[:, list(FEET[side]), 1].min(axis=1)
+sample = functools.partial(seeded, FAMILY)  # (sample, joints) of a seed
+samples_where = functools.partial(family_samples.samples_where, FAMILY)  # the first samples with these params
 
 
 def hip_heading_deg(joints):
@@ -68,47 +30,17 @@ def hip_heading_deg(joints):
     return np.degrees(np.unwrap(np.arctan2(-hips[:, 2], hips[:, 0])))
 
 
-def test_deterministic_for_a_seed():
-    body = body_for(3)
-    a = dance.generate(np.random.default_rng(11), body)
-    b = dance.generate(np.random.default_rng(11), body)
-    assert a.params == b.params
-    np.testing.assert_array_equal(a.track.angles, b.track.angles)
-    np.testing.assert_array_equal(realize(a.track, body), realize(b.track, body))
-
-
-def test_lengths_and_params_follow_the_spec():
-    attributes = spec(FAMILY).attributes
+def test_arms_moves_and_beat_follow_the_style_and_every_style_turns_up():
     seen = set()
     for seed in range(30):
-        action, joints = sample(seed)
-        assert action.family == FAMILY
-        assert 41 <= joints.shape[0] <= 196 and np.isfinite(joints).all()
-        assert set(attributes) <= set(action.params)
-        assert all(key in attributes or key.startswith("_") for key in action.params)
-        assert action.params["style"] in attributes["style"]
+        action, _ = sample(seed)
         if action.params["style"] == "step_touch":
             assert action.params["_arms"] in ("swing", "raised") and 4 <= action.params["_moves"] <= 8
             assert 100 <= action.params["_bpm"] <= 130
         else:
             assert action.params["_arms"] == "out"
-        assert all(value is None or isinstance(value, (str, int, float, bool)) for value in action.params.values())
         seen.add((action.params["style"], action.params["_arms"]))
     assert seen == {("step_touch", "swing"), ("step_touch", "raised"), ("spin", "out")}
-
-
-def test_feet_stay_planted_and_above_the_floor():
-    for seed in range(12):
-        action, joints = sample(seed)
-        assert joints[..., 1].min() >= -1e-6  # no ground penetration
-        planted = action.track.planted
-        for index, side in enumerate(("left", "right")):
-            both = (planted[1:, index] > 0.5) & (planted[:-1, index] > 0.5)
-            moved = np.linalg.norm(np.diff(joints[:, FEET[side]][:, :, [0, 2]], axis=0), axis=-1)
-            assert moved[both].max(initial=0.0) < 1e-3, (seed, side)  # no sliding
-            assert foot_height(joints, side)[planted[:, index] > 0.5].max() < 0.01  # a planted foot is down
-        speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
-        assert speed[:2].max() < 0.3 and speed[-2:].max() < 0.3, seed  # calm start and end
 
 
 def test_step_touches_sway_from_side_to_side_to_the_beat():
@@ -159,14 +91,11 @@ def test_a_spin_turns_all_the_way_around_on_the_spot_with_the_arms_out():
         assert max(foot_height(joints, side).max() for side in ("left", "right")) < 0.08
 
 
-def test_captions_are_valid_and_state_the_style():
+def test_captions_state_the_style():
     for seed in range(20):
         action, _ = sample(seed)
-        captions = captions_for(action, np.random.default_rng(seed))
-        assert len(captions) == 6 and len({c.caption for c in captions}) == 6
-        for caption in captions:
+        for caption in captions_for(action, np.random.default_rng(seed)):
             lemmas = {token.split("/")[0] for token in caption.tokens}
-            assert lemmas & dance.KEYWORDS, caption.caption
             text = caption.caption
             if action.params["style"] == "spin":
                 assert lemmas & {"spin", "twirl", "circle"}, text
@@ -180,51 +109,10 @@ def test_captions_are_valid_and_state_the_style():
             assert not {"left", "right"} & set(text.rstrip(".").split()), text
 
 
-def test_every_template_and_gerund_tags_in_every_form():
-    for params in ({"style": "step_touch", "_arms": "swing"}, {"style": "step_touch", "_arms": "raised"},
-                   {"style": "spin", "_arms": "out"}):
-        for seed in range(4):
-            rng = np.random.default_rng(seed)
-            templates = dance.phrasings(params, rng)
-            assert len(templates.sentences) >= 6
-            for template in templates.sentences:
-                for form in ("subject", "pronoun", "imperative"):
-                    tag(render(template, form, rng))
-            for template in templates.phrases:
-                tag(render(template, "phrase", rng))
-            for gerund in dance.gerunds(params, rng):
-                assert "{subj}" not in gerund
-                tag(render(f"waves while {gerund}", "subject", rng))
-                tag(render(f"waving while {gerund}", "phrase", rng))
-
-
 def test_bad_params_are_rejected_by_the_phrasings():
     for params in ({"style": "tango"}, {"style": "step_touch", "_arms": "flapping"}, {}):
         with pytest.raises(CaptionError):
             captions_for(ActionSample(FAMILY, params, None), np.random.default_rng(0))
-
-
-@functools.lru_cache(maxsize=None)
-def detections(count=60):
-    module = detector(FAMILY)
-    return [(sample(seed)[0].params, module.detect(Kinematics.of(sample(seed)[1]))) for seed in range(count)]
-
-
-def test_the_detector_finds_the_family_and_its_style():
-    """Measured on 60 seeds: 60/60 found with the right style (also 60/60 after the HumanML3D feature round
-    trip)."""
-    hits = [d.present and d.attributes["style"] == params["style"] for params, d in detections()]
-    assert np.mean(hits) >= 0.95, [(p, d.summary) for (p, d), hit in zip(detections(), hits) if not hit]
-
-
-def test_the_detector_does_not_fire_on_other_families():
-    """Measured: fires on none of 3 motions of each other family (none of 12 either): side steps and sideways
-    walks go one way, turns in place keep the arms down, a walk around a circle travels."""
-    module = detector(FAMILY)
-    fired = {name: sum(module.detect(Kinematics.of(joints)).present for _, joints in items)
-             for name, items in other_samples().items()}
-    assert max(fired.values()) <= 1, fired
-    assert sum(fired.values()) <= 0.03 * sum(len(items) for items in other_samples().values()), fired
 
 
 @pytest.mark.skipif(importlib.util.find_spec("pybullet_data") is None, reason="needs pybullet's DeepMimic clips")

@@ -1,48 +1,22 @@
-"""The jumping_jacks family: its generator, captions and detector (t2lm_jax/corpus/FAMILIES.md)."""
+"""The jumping_jacks family beyond the contract of tests/test_family_contract.py: each jack spreads the feet with
+the arms overhead and flies, the count sets the length, no jumps between frames, the captions and gerunds state
+the count, unrelated detectors do not fire on it, the detector needs the arms and the spreading."""
 
-import functools
 import importlib
 
 import numpy as np
-import reference_humanml3d
+from family_samples import generated
 
 from t2lm_jax.corpus.actions import jumping_jacks as action
-from t2lm_jax.corpus.body import FOOT_POINTS, HEAD, L_ANKLE, L_WRIST, R_ANKLE, R_WRIST, SIDES, Body, realize
+from t2lm_jax.corpus.body import FOOT_POINTS, HEAD, L_ANKLE, L_WRIST, R_ANKLE, R_WRIST, SIDES
 from t2lm_jax.corpus.captions import captions_for
 from t2lm_jax.corpus.phrasing import number_words, render, tag
 from t2lm_jax.eval.detectors import jumping_jacks as detector
 from t2lm_jax.eval.kinematics import Kinematics, find_peaks, runs
-from t2lm_jax.families import family_names, spec
-from t2lm_jax.motion import T2M_SKELETON
 
 FAMILY = "jumping_jacks"
-SEEDS = range(60)
-OTHER_SEEDS = range(4)
 # Families whose detectors would be wrong to fire on jumping jacks (feet together, arms down or planted).
 MUST_NOT_FIRE = ("clap", "stretch", "side_step", "walk_sideways", "wave", "hop", "walk", "run", "sit", "bow")
-
-
-@functools.lru_cache(maxsize=None)
-def generated(family, seed):
-    """(sample, joints) of one seed of a family (its body from its own stream)."""
-    module = importlib.import_module(f"t2lm_jax.corpus.actions.{family}")
-    body = Body.sample(np.random.default_rng([31, seed]))
-    sample = module.generate(np.random.default_rng([17, seed]), body)
-    return sample, realize(sample.track, body)
-
-
-def other_families():
-    """Every other family whose corpus and detector modules are there (others may be in progress)."""
-    names = []
-    for name in family_names():
-        try:
-            importlib.import_module(f"t2lm_jax.corpus.actions.{name}")
-            importlib.import_module(f"t2lm_jax.eval.detectors.{name}")
-        except ModuleNotFoundError:
-            continue
-        if name != FAMILY:
-            names.append(name)
-    return names
 
 
 def spread(joints):
@@ -62,17 +36,10 @@ def states_count(lemmas, words, count):
     return (number_words(count) in text or str(count) in words or any(v in lemmas for v in vague))
 
 
-def test_deterministic_lengths_and_params():
-    attributes = spec(FAMILY).attributes
+def test_counts_and_cycles_are_in_range():
     counts = set()
     for seed in range(30):
-        sample, joints = generated(FAMILY, seed)
-        if seed < 6:
-            again = action.generate(np.random.default_rng([17, seed]), Body.sample(np.random.default_rng([31, seed])))
-            np.testing.assert_array_equal(sample.track.angles, again.track.angles)
-            assert sample.params == again.params
-        assert 41 <= len(joints) <= 196
-        assert {k for k in sample.params if not k.startswith("_")} == set(attributes)
+        sample, _ = generated(FAMILY, seed)
         assert 2 <= sample.params["count"] <= 8
         assert 0.8 <= sample.params["_cycle_s"] <= 1.3
         counts.add(sample.params["count"])
@@ -113,17 +80,10 @@ def test_counts_change_the_length_of_the_clip():
     assert all(b > a for a, b in zip(means[:-1], means[1:]))
 
 
-def test_feet_do_not_slide_while_planted_and_stay_above_the_floor():
+def test_a_foot_is_on_the_floor_while_planted_and_nothing_jumps_between_frames():
     for seed in range(20):
         sample, joints = generated(FAMILY, seed)
-        for index, side in enumerate(SIDES):
-            planted = sample.track.planted[:, index] > 0.5
-            both = planted[1:] & planted[:-1]
-            points = joints[:, list(FOOT_POINTS[side])][:, :, [0, 2]]
-            step = np.linalg.norm(np.diff(points, axis=0), axis=-1).max(axis=1)
-            assert step[both].max() < 1e-6
         low = lowest_foot(joints)
-        assert low.min() > -1e-6
         assert np.all(low[sample.track.planted.max(axis=1) > 0.5] < 1e-6)  # a planted foot is on the floor
         # no jumps between frames: the hands swing half a circle in half a second (peak ~6 m/s), the rest less
         speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * 20
@@ -131,51 +91,24 @@ def test_feet_do_not_slide_while_planted_and_stay_above_the_floor():
         assert np.delete(speed, [18, 19, L_WRIST, R_WRIST], axis=1).max() < 3.0
 
 
-def test_captions_are_tagged_contain_a_keyword_and_state_the_count():
+def test_captions_and_gerunds_state_the_count():
     for seed in range(20):
         sample, _ = generated(FAMILY, seed)
-        captions = captions_for(sample, np.random.default_rng(seed))
-        assert len({c.caption for c in captions}) == 6
-        for caption in captions:
+        for caption in captions_for(sample, np.random.default_rng(seed)):
             lemmas = {token.split("/")[0] for token in caption.tokens}
             words = caption.caption.rstrip(".").replace(",", "").split()
-            assert lemmas & action.KEYWORDS, caption.caption
             assert states_count(lemmas, words, sample.params["count"]), caption.caption
-            assert caption.mirrored() == caption  # no side
         for gerund in action.gerunds(sample.params, np.random.default_rng(seed)):
             caption = tag(render(gerund, "phrase", np.random.default_rng(0)))
             lemmas = {token.split("/")[0] for token in caption.tokens}
-            assert lemmas & action.KEYWORDS
             assert states_count(lemmas, caption.caption.rstrip(".").replace(",", "").split(), sample.params["count"])
-
-
-def test_detector_finds_the_family_and_counts_the_jacks():
-    found = 0
-    for seed in SEEDS:
-        sample, joints = generated(FAMILY, seed)
-        detection = detector.detect(Kinematics.of(joints))
-        found += detection.present and abs(detection.attributes["count"] - sample.params["count"]) <= 1
-    assert found >= 0.95 * len(SEEDS)
-
-
-def test_detector_does_not_fire_on_other_families():
-    others = other_families()
-    assert len(others) >= 10
-    fired = {}
-    for name in others:
-        hits = sum(detector.detect(Kinematics.of(generated(name, seed)[1])).present for seed in OTHER_SEEDS)
-        if hits:
-            fired[name] = hits
-    assert sum(fired.values()) <= 0.03 * len(OTHER_SEEDS) * len(others), fired
-    assert all(hits <= 1 for hits in fired.values()), fired
 
 
 def test_unrelated_detectors_do_not_fire_on_jumping_jacks():
     fired = {}
-    names = [name for name in MUST_NOT_FIRE if name in other_families()]
     for seed in range(12):
         kin = Kinematics.of(generated(FAMILY, seed)[1])
-        for name in names:
+        for name in MUST_NOT_FIRE:
             if importlib.import_module(f"t2lm_jax.eval.detectors.{name}").detect(kin).present:
                 fired[name] = fired.get(name, 0) + 1
     assert not fired, fired
@@ -193,20 +126,3 @@ def test_detector_rejects_jacks_without_arms_or_without_spreading():
         shift = (feet_together[:, ankle, 0] - sign * 0.08)[:, None]
         feet_together[:, [ankle, foot], 0] -= shift
     assert not detector.detect(Kinematics.of(feet_together)).present
-
-
-def round_trip(joints):
-    """Joints after HumanML3D's features and back (the numpy reference of `features_and_joints`, which
-    agrees with it to 1e-6 m here and needs no compilation)."""
-    skeleton = T2M_SKELETON
-    features, _ = reference_humanml3d.process_file(
-        joints, skeleton.raw_offsets, skeleton.kinematic_chains, skeleton.face_joints, skeleton.foot_left,
-        skeleton.foot_right, skeleton.lower_legs, skeleton.target_offsets(), skeleton.contact_threshold)
-    return reference_humanml3d.recover_from_ric(features, 22)
-
-
-def test_detector_after_the_feature_round_trip():
-    for seed in range(12):
-        sample, joints = generated(FAMILY, seed)
-        detection = detector.detect(Kinematics.of(round_trip(joints)))
-        assert detection.present and abs(detection.attributes["count"] - sample.params["count"]) <= 1

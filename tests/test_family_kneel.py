@@ -1,48 +1,18 @@
-"""The kneel family: its generator, captions and detector (t2lm_jax/corpus/FAMILIES.md)."""
-
-import functools
-import importlib
+"""The kneel family beyond the contract of tests/test_family_contract.py: the named knee goes down and the body
+gets back up, left and right kneel on that knee, a foot always holds the floor, the captions and gerunds state
+the knee, the detector needs the knees on the floor."""
 
 import numpy as np
-import reference_humanml3d
+from family_samples import generated, gerund_lemmas, lemmas_of
 
-from t2lm_jax.corpus.actions import kneel as action
-from t2lm_jax.corpus.body import FOOT_POINTS, L_KNEE, PELVIS, R_KNEE, SIDES, ActionSample, Body, realize
+from t2lm_jax.corpus.body import FOOT_POINTS, L_KNEE, PELVIS, R_KNEE, SIDES
 from t2lm_jax.corpus.captions import captions_for
-from t2lm_jax.corpus.phrasing import render, tag
 from t2lm_jax.eval.detectors import kneel as detector
 from t2lm_jax.eval.kinematics import Kinematics, runs
-from t2lm_jax.families import family_names, spec
-from t2lm_jax.motion import T2M_SKELETON
 
 FAMILY = "kneel"
-SEEDS = range(60)
-OTHER_SEEDS = range(4)
 KNEE = {"left": L_KNEE, "right": R_KNEE}
 OTHER = {"left": "right", "right": "left"}
-
-
-@functools.lru_cache(maxsize=None)
-def generated(family, seed):
-    """(sample, joints) of one seed of a family (its body from its own stream)."""
-    module = importlib.import_module(f"t2lm_jax.corpus.actions.{family}")
-    body = Body.sample(np.random.default_rng([31, seed]))
-    sample = module.generate(np.random.default_rng([17, seed]), body)
-    return sample, realize(sample.track, body)
-
-
-def other_families():
-    """Every other family whose corpus and detector modules are there (others may be in progress)."""
-    names = []
-    for name in family_names():
-        try:
-            importlib.import_module(f"t2lm_jax.corpus.actions.{name}")
-            importlib.import_module(f"t2lm_jax.eval.detectors.{name}")
-        except ModuleNotFoundError:
-            continue
-        if name != FAMILY:
-            names.append(name)
-    return names
 
 
 def foot_points(joints, side):
@@ -59,20 +29,12 @@ def knee_down(joints, side, height=0.09):
     return joints[:, KNEE[side], 1] < height
 
 
-def test_deterministic_lengths_and_params():
-    attributes = spec(FAMILY).attributes
+def test_one_knee_names_its_leg_and_both_knees_none():
     seen = set()
     for seed in range(30):
-        sample, joints = generated(FAMILY, seed)
-        if seed < 6:
-            again = action.generate(np.random.default_rng([17, seed]), Body.sample(np.random.default_rng([31, seed])))
-            np.testing.assert_array_equal(sample.track.angles, again.track.angles)
-            assert sample.params == again.params
-        assert 41 <= len(joints) <= 196
-        assert {k for k in sample.params if not k.startswith("_")} == set(attributes)
+        sample, _ = generated(FAMILY, seed)
         knees, leg = sample.params["knees"], sample.params["leg"]
-        assert knees in attributes["knees"]
-        assert (leg in attributes["leg"]) if knees == "one" else leg is None
+        assert (leg in ("left", "right")) if knees == "one" else leg is None
         seen.add((knees, leg))
     assert seen == {("one", "left"), ("one", "right"), ("both", None)}
 
@@ -118,70 +80,28 @@ def test_left_and_right_kneel_the_left_and_the_right_knee():
     assert max(lows["left"]) < -0.3 and min(lows["right"]) > 0.3
 
 
-def test_feet_do_not_slide_while_planted_and_stay_above_the_floor():
+def test_a_foot_always_holds_the_floor_and_nothing_jumps():
     for seed in range(20):
         sample, joints = generated(FAMILY, seed)
-        for index, side in enumerate(SIDES):
-            planted = sample.track.planted[:, index] > 0.5
-            both = planted[1:] & planted[:-1]
-            step = np.linalg.norm(np.diff(foot_points(joints, side), axis=0), axis=-1).max(axis=1)
-            assert step[both].max() < 1e-6
-        low = lowest_foot(joints)
-        assert low.min() > -1e-6 and low.max() < 1e-6  # some foot point (sole or toes) is always on the floor
+        assert lowest_foot(joints).max() < 1e-6  # some foot point (sole or toes) is always on the floor
         assert sample.track.planted.max(axis=1).min() == 1.0  # and some foot always holds still
         speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * 20
         assert speed.max() < 3.2  # no jumps (a stepping foot peaks near 3 m/s)
 
 
-def mirrored(sample):
-    params = dict(sample.params)
-    if params["leg"] is not None:
-        params["leg"] = OTHER[params["leg"]]
-    return ActionSample(sample.family, params, sample.track)
-
-
-def test_captions_are_tagged_contain_a_keyword_and_state_the_knee():
+def test_captions_and_gerunds_state_the_knee():
     for seed in range(20):
         sample, _ = generated(FAMILY, seed)
-        captions = captions_for(sample, np.random.default_rng(seed))
-        assert len({c.caption for c in captions}) == 6
         leg = sample.params["leg"]
-        for caption in captions:
-            lemmas = [token.split("/")[0] for token in caption.tokens]
-            assert set(lemmas) & action.KEYWORDS, caption.caption
+        for caption in captions_for(sample, np.random.default_rng(seed)):
+            lemmas = lemmas_of(caption)
             if leg is None:
                 assert "left" not in lemmas and "right" not in lemmas
                 assert {"both", "other"} & set(lemmas) or "knees" in caption.caption, caption.caption
             else:
                 assert leg in lemmas and OTHER[leg] not in lemmas, caption.caption
-        twin = captions_for(mirrored(sample), np.random.default_rng(seed))
-        assert [c.mirrored() for c in captions] == twin
-        for gerund in action.gerunds(sample.params, np.random.default_rng(seed)):
-            lemmas = [t.split("/")[0] for t in tag(render(gerund, "phrase", np.random.default_rng(0))).tokens]
-            assert set(lemmas) & action.KEYWORDS
+        for lemmas in gerund_lemmas(FAMILY, sample.params, seed):
             assert (leg in lemmas) if leg else "both" in lemmas
-
-
-def test_detector_finds_the_family_and_the_knees():
-    found = 0
-    for seed in SEEDS:
-        sample, joints = generated(FAMILY, seed)
-        detection = detector.detect(Kinematics.of(joints))
-        want = {k: v for k, v in sample.params.items() if not k.startswith("_") and v is not None}
-        found += detection.present and detection.attributes == want
-    assert found >= 0.95 * len(SEEDS)
-
-
-def test_detector_does_not_fire_on_other_families():
-    others = other_families()
-    assert len(others) >= 10
-    fired = {}
-    for name in others:
-        hits = sum(detector.detect(Kinematics.of(generated(name, seed)[1])).present for seed in OTHER_SEEDS)
-        if hits:
-            fired[name] = hits
-    assert sum(fired.values()) <= 0.03 * len(OTHER_SEEDS) * len(others), fired
-    assert all(hits <= 1 for hits in fired.values()), fired
 
 
 def test_detector_rejects_knees_off_the_floor():
@@ -189,21 +109,3 @@ def test_detector_rejects_knees_off_the_floor():
     lifted = joints.copy()
     lifted[:, [L_KNEE, R_KNEE], 1] = np.maximum(lifted[:, [L_KNEE, R_KNEE], 1], 0.2)  # a low lunge or squat
     assert not detector.detect(Kinematics.of(lifted)).present
-
-
-def round_trip(joints):
-    """Joints after HumanML3D's features and back (the numpy reference of `features_and_joints`, which
-    agrees with it to 1e-6 m here and needs no compilation)."""
-    skeleton = T2M_SKELETON
-    features, _ = reference_humanml3d.process_file(
-        joints, skeleton.raw_offsets, skeleton.kinematic_chains, skeleton.face_joints, skeleton.foot_left,
-        skeleton.foot_right, skeleton.lower_legs, skeleton.target_offsets(), skeleton.contact_threshold)
-    return reference_humanml3d.recover_from_ric(features, 22)
-
-
-def test_detector_after_the_feature_round_trip():
-    for seed in range(12):
-        sample, joints = generated(FAMILY, seed)
-        detection = detector.detect(Kinematics.of(round_trip(joints)))
-        want = {k: v for k, v in sample.params.items() if not k.startswith("_") and v is not None}
-        assert detection.present and detection.attributes == want

@@ -1,13 +1,13 @@
-"""The limp family (walking with a limp on the left or right leg): generator, captions and detector (fixed
-seeds; the numbers measured are in the comments)."""
-
-import functools
+"""The limp family (walking with a limp on the left or right leg) beyond the contract of
+tests/test_family_contract.py: a slow forward walk, the hurt leg changes the motion, the captions and gerunds
+name the hurt leg, the detector tells the leg and never takes a walk for a limp, a limp is a walk, related
+detectors do not fire on it (fixed seeds; the numbers measured are in the comments)."""
 
 import numpy as np
 import pytest
+from family_samples import FEET, FPS, generated, seeded
 
-from t2lm_jax.corpus.actions import limp, registry
-from t2lm_jax.corpus.body import ActionSample, Body, realize
+from t2lm_jax.corpus.actions import limp
 from t2lm_jax.corpus.captions import captions_for
 from t2lm_jax.corpus.phrasing import render, tag
 from t2lm_jax.eval.detectors import detector
@@ -15,41 +15,12 @@ from t2lm_jax.eval.kinematics import Kinematics
 from t2lm_jax.families import spec
 
 FAMILY = "limp"
-FEET = {"left": (7, 10), "right": (8, 11)}  # ankle, toe joints
 OTHER = {"left": "right", "right": "left"}
-FPS = 20
+WALKS = 12  # walks the limp detector must not take for a limp
 
 
-def body_for(seed):
-    return Body.sample(np.random.default_rng([1000, seed]))
-
-
-@functools.lru_cache(maxsize=None)
 def sample(seed, leg=None):
-    body = body_for(seed)
-    rng = np.random.default_rng([7, seed])
-    action = limp.generate(rng, body) if leg is None else limp.limp_with(rng, body, leg)
-    return action, realize(action.track, body)
-
-
-@functools.lru_cache(maxsize=None)
-def other_samples(per_family=4):
-    """A few motions of every other family (and more walks: a limp is a walk)."""
-    out = {}
-    for name, module in registry().items():
-        if name == FAMILY:
-            continue
-        items = []
-        for k in range(3 * per_family if name == "walk" else per_family):
-            body = Body.sample(np.random.default_rng([77, k]))
-            action = module.generate(np.random.default_rng([5, k]), body)
-            items.append((action, realize(action.track, body)))
-        out[name] = items
-    return out
-
-
-def foot_height(joints, side):
-    return joints[:, list(FEET[side]), 1].min(axis=1)
+    return seeded(FAMILY, seed) if leg is None else seeded(FAMILY, seed, "limp_with", leg)
 
 
 def inner_stances(track, side):
@@ -59,43 +30,12 @@ def inner_stances(track, side):
     return [b - a for a, b in zip(edges[::2], edges[1::2]) if a > 0 and b < track.num_frames]
 
 
-def test_deterministic_for_a_seed():
-    body = body_for(3)
-    a = limp.generate(np.random.default_rng(11), body)
-    b = limp.generate(np.random.default_rng(11), body)
-    assert a.params == b.params
-    np.testing.assert_array_equal(a.track.angles, b.track.angles)
-    np.testing.assert_array_equal(realize(a.track, body), realize(b.track, body))
+def test_the_leg_is_the_side_and_both_turn_up():
+    assert spec(FAMILY).side_attribute == "leg"
+    assert {sample(seed)[0].params["leg"] for seed in range(20)} == {"left", "right"}
 
 
-def test_lengths_and_params_follow_the_spec():
-    attributes = spec(FAMILY).attributes
-    legs = set()
-    for seed in range(20):
-        action, joints = sample(seed)
-        assert action.family == FAMILY
-        assert 41 <= joints.shape[0] <= 196 and np.isfinite(joints).all()
-        assert set(attributes) <= set(action.params)
-        assert all(key in attributes or key.startswith("_") for key in action.params)
-        assert action.params["leg"] in attributes["leg"] and spec(FAMILY).side_attribute == "leg"
-        assert all(value is None or isinstance(value, (str, int, float, bool)) for value in action.params.values())
-        legs.add(action.params["leg"])
-    assert legs == {"left", "right"}
-
-
-def test_feet_stay_planted_and_above_the_floor():
-    for seed in range(10):
-        action, joints = sample(seed)
-        assert joints[..., 1].min() >= -1e-6  # no ground penetration
-        planted = action.track.planted
-        for index, side in enumerate(("left", "right")):
-            both = (planted[1:, index] > 0.5) & (planted[:-1, index] > 0.5)
-            moved = np.linalg.norm(np.diff(joints[:, FEET[side]][:, :, [0, 2]], axis=0), axis=-1)
-            assert moved[both].max(initial=0.0) < 1e-3, (seed, side)  # no sliding
-            assert foot_height(joints, side)[planted[:, index] > 0.5].max() < 0.01  # a planted foot is down
-
-
-def test_a_slow_forward_walk_that_stops_smoothly():
+def test_a_slow_forward_walk():
     """Measured (10 seeds): 0.49-0.72 m/s over the middle half of the clip."""
     for seed in range(10):
         _, joints = sample(seed)
@@ -104,8 +44,6 @@ def test_a_slow_forward_walk_that_stops_smoothly():
         speed = np.linalg.norm(np.diff(joints[:, 0, [0, 2]], axis=0), axis=-1) * FPS
         quarter = len(speed) // 4
         assert 0.3 < speed[quarter: len(speed) - quarter].mean() < 0.9, seed
-        joint_speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
-        assert joint_speed[:2].max() < 0.3 and joint_speed[-2:].max() < 0.3, seed
 
 
 def planted_starts(track, side):
@@ -151,69 +89,31 @@ def test_the_hurt_leg_changes_the_motion():
             assert np.median(ahead[OTHER[leg]]) < np.median(ahead[leg]) - 0.03, (seed, leg, ahead)
 
 
-def test_captions_are_valid_and_name_the_hurt_leg():
+def test_captions_and_gerunds_name_the_hurt_leg():
     for seed in range(20):
         action, _ = sample(seed)
-        captions = captions_for(action, np.random.default_rng(seed))
-        assert len(captions) == 6 and len({c.caption for c in captions}) == 6
         leg = action.params["leg"]
-        for caption in captions:
-            lemmas = {token.split("/")[0] for token in caption.tokens}
-            assert lemmas & limp.KEYWORDS, caption.caption
+        for caption in captions_for(action, np.random.default_rng(seed)):
             assert f"{leg} leg" in caption.caption and OTHER[leg] not in caption.caption, caption.caption
+        for gerund in limp.gerunds(dict(action.params), np.random.default_rng(seed)):
+            assert f"{leg} leg" in tag(render(gerund, "phrase", np.random.default_rng(seed))).caption, gerund
 
 
-def test_mirrored_params_give_mirrored_captions():
-    for seed in range(20):
-        left = captions_for(ActionSample(FAMILY, {"leg": "left"}, None), np.random.default_rng(seed))
-        right = captions_for(ActionSample(FAMILY, {"leg": "right"}, None), np.random.default_rng(seed))
-        assert [caption.mirrored() for caption in left] == right
-
-
-def test_every_template_tags_in_every_form():
+def test_the_detector_tells_the_leg_on_either_side():
+    """Measured on 60 seeds: 60/60 found with the right leg (also 60/60 after the HumanML3D feature round
+    trip); here 10 of each leg."""
+    module = detector(FAMILY)
     for leg in ("left", "right"):
         for seed in range(10):
-            rng = np.random.default_rng(seed)
-            templates = limp.phrasings({"leg": leg}, rng)
-            for template in templates.sentences:
-                for form in ("subject", "pronoun", "imperative"):
-                    tag(render(template, form, rng))
-            for template in templates.phrases:
-                tag(render(template, "phrase", rng))
+            detection = module.detect(Kinematics.of(sample(seed, leg)[1]))
+            assert detection.present and detection.attributes["leg"] == leg, (seed, leg, detection.summary)
 
 
-def test_gerunds_tag_and_name_the_leg():
-    for leg in ("left", "right"):
-        for seed in range(5):
-            for gerund in limp.gerunds({"leg": leg}, np.random.default_rng(seed)):
-                caption = tag(render(f"waves while {gerund}", "subject", np.random.default_rng(seed)))
-                assert f"{leg} leg" in caption.caption
-
-
-@functools.lru_cache(maxsize=None)
-def detections(count=60):
+def test_the_detector_does_not_take_a_walk_for_a_limp():
+    """A walk's stances are even: the detector fires on none of them."""
     module = detector(FAMILY)
-    return [(sample(seed)[0].params, module.detect(Kinematics.of(sample(seed)[1]))) for seed in range(count)]
-
-
-def test_the_detector_finds_the_family_and_the_leg():
-    """Measured on 60 seeds: 60/60 found with the right leg (also 60/60 after the HumanML3D feature round
-    trip)."""
-    hits = [d.present and d.attributes["leg"] == params["leg"] for params, d in detections()]
-    assert np.mean(hits) >= 0.95, [d.summary for (_, d), hit in zip(detections(), hits) if not hit]
-    for leg in ("left", "right"):  # per side too
-        side = [hit for (params, _), hit in zip(detections(), hits) if params["leg"] == leg]
-        assert side and np.mean(side) >= 0.9, leg
-
-
-def test_the_detector_does_not_fire_on_other_families():
-    """Measured: fires on none of 4 motions of each other family and none of 12 walks (none of 30 / 60)."""
-    module = detector(FAMILY)
-    fired = {name: sum(module.detect(Kinematics.of(joints)).present for _, joints in items)
-             for name, items in other_samples().items()}
-    assert max(fired.values()) <= 1, fired
-    assert fired["walk"] == 0, fired
-    assert sum(fired.values()) <= 0.03 * sum(len(items) for items in other_samples().values()), fired
+    fired = [seed for seed in range(WALKS) if module.detect(Kinematics.of(generated("walk", seed)[1])).present]
+    assert not fired, fired
 
 
 def test_a_limp_is_a_walk():

@@ -1,64 +1,30 @@
-"""The look_around family (looking to one side, or around both ways): generator, captions and detector (fixed
+"""The look_around family (looking to one side, or around both ways) beyond the contract of
+tests/test_family_contract.py: only the head and the trunk turn, that way, "around" looks both ways count times
+in order, the look is held at a human speed, the captions state direction and count, the head turn survives
+HumanML3D's skeleton, the action detector ignores walking and running and finds a look during locomotion (fixed
 seeds; the numbers measured are in the docstrings)."""
 
 import functools
 
+import family_samples
 import numpy as np
 import pytest
+from family_samples import FPS, action_found, found_in_compositions, generated, seeded
 
-from t2lm_jax.corpus.actions import look_around, registry
-from t2lm_jax.corpus.body import ActionSample, Body, realize
+from t2lm_jax.corpus.actions import look_around
 from t2lm_jax.corpus.captions import captions_for
-from t2lm_jax.corpus.compose import compose
-from t2lm_jax.corpus.phrasing import CaptionError, render, tag
+from t2lm_jax.corpus.phrasing import CaptionError
 from t2lm_jax.eval.detectors import detector
 from t2lm_jax.eval.detectors.look_around import head_angles
 from t2lm_jax.eval.kinematics import Kinematics
-from t2lm_jax.families import spec
 
 FAMILY = "look_around"
-FEET = {"left": (7, 10), "right": (8, 11)}  # ankle, toe joints
 NECK, HEAD, L_COLLAR, R_COLLAR, L_HIP, R_HIP = 12, 15, 13, 14, 1, 2
-FPS = 20
 SWAP = {"left": "right", "right": "left"}
 COUNT_WORDS = {2: ("twice", "two", "2", "couple")}
 
-
-def body_for(seed):
-    return Body.sample(np.random.default_rng([1000, seed]))
-
-
-@functools.lru_cache(maxsize=None)
-def sample(seed):
-    body = body_for(seed)
-    action = look_around.generate(np.random.default_rng([7, seed]), body)
-    return action, realize(action.track, body)
-
-
-def samples_where(number, **wanted):
-    found, seed = [], 0
-    while len(found) < number:
-        action, joints = sample(seed)
-        if all(action.params[key] == value for key, value in wanted.items()):
-            found.append((action, joints))
-        seed += 1
-    return found
-
-
-@functools.lru_cache(maxsize=None)
-def other_samples(per_family=3):
-    """A few motions of every other family."""
-    out = {}
-    for name, module in registry().items():
-        if name == FAMILY:
-            continue
-        items = []
-        for k in range(per_family):
-            body = Body.sample(np.random.default_rng([77, k]))
-            action = module.generate(np.random.default_rng([5, k]), body)
-            items.append((action, realize(action.track, body)))
-        out[name] = items
-    return out
+sample = functools.partial(seeded, FAMILY)  # (sample, joints) of a seed
+samples_where = functools.partial(family_samples.samples_where, FAMILY)  # the first samples with these params
 
 
 def head_sideways(joints):
@@ -72,32 +38,16 @@ def shoulder_turn_deg(joints):
     return np.degrees(np.arctan2(-collars[:, 2], collars[:, 0]) - np.arctan2(-hips[:, 2], hips[:, 0]))
 
 
-def test_deterministic_for_a_seed():
-    body = body_for(3)
-    a = look_around.generate(np.random.default_rng(11), body)
-    b = look_around.generate(np.random.default_rng(11), body)
-    assert a.params == b.params
-    np.testing.assert_array_equal(a.track.angles, b.track.angles)
-    np.testing.assert_array_equal(realize(a.track, body), realize(b.track, body))
-
-
-def test_lengths_and_params_follow_the_spec():
-    attributes = spec(FAMILY).attributes
+def test_counts_first_sides_and_yaws_follow_the_direction():
     directions = set()
     for seed in range(30):
-        action, joints = sample(seed)
-        assert action.family == FAMILY
-        assert 41 <= joints.shape[0] <= 196 and np.isfinite(joints).all()
-        assert set(attributes) <= set(action.params)
-        assert all(key in attributes or key.startswith("_") for key in action.params)
-        assert action.params["direction"] in attributes["direction"]
+        action, _ = sample(seed)
         count = action.params["count"]
         assert isinstance(count, int) and (1 <= count <= 2 if action.params["direction"] == "around" else count == 1)
         assert action.params["_first"] in ("left", "right")
         if action.params["direction"] != "around":
             assert action.params["_first"] == action.params["direction"]
         assert 50 <= action.params["_yaw_deg"] <= 80
-        assert all(value is None or isinstance(value, (str, int, float, bool)) for value in action.params.values())
         directions.add(action.params["direction"])
     assert directions == {"left", "right", "around"}
 
@@ -105,11 +55,7 @@ def test_lengths_and_params_follow_the_spec():
 def test_feet_stay_planted_and_the_body_in_place():
     for seed in range(10):
         action, joints = sample(seed)
-        assert joints[..., 1].min() >= -1e-6  # no ground penetration
         assert action.track.planted.min() == 1.0
-        for side in ("left", "right"):
-            moved = np.linalg.norm(np.diff(joints[:, FEET[side]][:, :, [0, 2]], axis=0), axis=-1)
-            assert moved.max() < 1e-3, (seed, side)  # no sliding
         assert np.abs(joints[:, 0] - joints[0, 0]).max() < 0.01  # the pelvis stays put: only the head turns
         speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
         assert speed[:2].max() < 0.05 and speed[-2:].max() < 0.05, seed  # calm start and end
@@ -166,14 +112,10 @@ def _says_the_direction(action, caption):
             or {"left", "right"} <= set(words) or "side" in words)
 
 
-def test_captions_are_valid_and_state_the_direction_and_count():
+def test_captions_state_the_direction_and_count():
     for seed in range(20):
         action, _ = sample(seed)
-        captions = captions_for(action, np.random.default_rng(seed))
-        assert len(captions) == 6 and len({c.caption for c in captions}) == 6
-        for caption in captions:
-            lemmas = {token.split("/")[0] for token in caption.tokens}
-            assert lemmas & look_around.KEYWORDS, caption.caption
+        for caption in captions_for(action, np.random.default_rng(seed)):
             assert _says_the_direction(action, caption), (action.params, caption.caption)
             words = set(caption.caption.rstrip(".").replace(",", "").split())
             if action.params["direction"] == "around" and action.params["count"] == 2:
@@ -182,36 +124,6 @@ def test_captions_are_valid_and_state_the_direction_and_count():
                 assert not words & {"twice", "two", "couple", "times"}, caption.caption
             if action.params["_yaw_deg"] < look_around.OVER_SHOULDER_DEG:
                 assert "shoulder" not in words or action.params["direction"] == "around", caption.caption
-
-
-def test_mirrored_params_give_mirrored_captions():
-    for seed in range(20):
-        action, _ = sample(seed)
-        mirrored = {key: SWAP.get(value, value) if key in ("direction", "_first") else value
-                    for key, value in action.params.items()}
-        original = captions_for(action, np.random.default_rng(seed))
-        flipped = captions_for(ActionSample(FAMILY, mirrored, None), np.random.default_rng(seed))
-        assert [c.mirrored() for c in original] == flipped
-
-
-def test_every_template_and_gerund_tags_in_every_form():
-    for params in ({"direction": "left", "count": 1, "_first": "left", "_yaw_deg": 70.0},
-                   {"direction": "right", "count": 1, "_first": "right", "_yaw_deg": 55.0},
-                   {"direction": "around", "count": 1, "_first": "left", "_yaw_deg": 60.0},
-                   {"direction": "around", "count": 2, "_first": "right", "_yaw_deg": 75.0}):
-        for seed in range(6):
-            rng = np.random.default_rng(seed)
-            templates = look_around.phrasings(params, rng)
-            assert len(templates.sentences) >= 6
-            for template in templates.sentences:
-                for form in ("subject", "pronoun", "imperative"):
-                    tag(render(template, form, rng))
-            for template in templates.phrases:
-                tag(render(template, "phrase", rng))
-            for gerund in look_around.gerunds(params, rng):
-                assert "{subj}" not in gerund
-                tag(render(f"walks forward while {gerund}", "subject", rng))
-                tag(render(f"walking forward while {gerund}", "phrase", rng))
 
 
 def test_bad_params_are_rejected_by_the_phrasings():
@@ -227,22 +139,9 @@ def test_parts_are_the_head():
     assert look_around.parts(sample(0)[0].params) == frozenset({"head"})
 
 
-def _judged(detection, params):
-    expected = detector(FAMILY).expected_from_params(params)
-    return detection.present and all(detection.attributes.get(key) == value for key, value in expected.items())
-
-
-@functools.lru_cache(maxsize=None)
-def detections(count=60):
-    module = detector(FAMILY)
-    return [(sample(seed)[0].params, module.detect(Kinematics.of(sample(seed)[1]))) for seed in range(count)]
-
-
-def test_the_detector_finds_the_family_with_its_direction_and_count():
-    """Measured on 60 seeds: 60/60 with the right direction (and count for "around"); also 60/60 after the
-    HumanML3D feature round trip (`test_the_head_turn_survives_the_feature_round_trip`)."""
-    hits = [_judged(d, params) for params, d in detections()]
-    assert np.mean(hits) >= 0.95, [(p, d.summary) for (p, d), hit in zip(detections(), hits) if not hit]
+def test_one_side_judges_no_count():
+    """A look to one side is once: its count is not judged (measured on 60 seeds: 60/60 found with the right
+    direction, and count for "around"; also 60/60 after the HumanML3D feature round trip)."""
     assert detector(FAMILY).expected_from_params({"direction": "left", "count": 1}) == {"direction": "left"}
 
 
@@ -271,42 +170,19 @@ def test_the_head_turn_survives_the_feature_round_trip():
         before, after = head_angles(Kinematics.of(joints)), head_angles(Kinematics.of(retargeted))
         assert np.abs(before["neck_yaw"] - after["neck_yaw"]).max() < 1.0
         assert np.abs(before["yaw"] - after["yaw"]).max() < 3.0
-        assert _judged(detector(FAMILY).detect(Kinematics.of(retargeted)), action.params), action.params
-
-
-def test_the_detector_does_not_fire_on_other_families():
-    """Measured: fires on none of 3 motions of each other family (none of 12 either; the action alone fires on
-    7 of 12 sports swings, whose pelvis turns away under a head that stays on the ball)."""
-    module = detector(FAMILY)
-    fired = {name: sum(module.detect(Kinematics.of(joints)).present for _, joints in items)
-             for name, items in other_samples().items()}
-    assert max(fired.values()) <= 1, fired
-    assert sum(fired.values()) <= 0.03 * sum(len(items) for items in other_samples().values()), fired
+        assert action_found(FAMILY, detector(FAMILY).detect(Kinematics.of(retargeted)), action.params), action.params
 
 
 def test_the_action_detector_ignores_walking_and_running():
     module = detector(FAMILY)
     for name in ("walk", "run", "walk_sideways", "turn", "stand"):
-        if name in other_samples():
-            for _, joints in other_samples()[name]:
-                assert not module.detect_action(Kinematics.of(joints)).present, name
+        for seed in range(3):
+            assert not module.detect_action(Kinematics.of(generated(name, seed)[1])).present, (name, seed)
 
 
 @pytest.mark.parametrize("lower", ["walk", "run", "turn"])
 def test_the_action_detector_finds_a_look_during_locomotion(lower):
     """Composed with the lower-body action (its legs, path and trunk counter-rotation): measured 28/28 walk,
     29/29 run, 19/19 turn, 26/26 sideways walks, 21/21 side steps, 28/28 squats, 27/27 sits."""
-    lower_module = registry()[lower]
-    module = detector(FAMILY)
-    hits = total = 0
-    for k in range(8):
-        rng = np.random.default_rng([9, k])
-        body = Body.sample(rng)
-        base, upper = lower_module.generate(rng, body), look_around.generate(rng, body)
-        composed = compose(base, upper, look_around.parts(upper.params), rng)
-        if composed is None:
-            continue
-        detection = module.detect_action(Kinematics.of(realize(composed.track, body)))
-        hits += _judged(detection, upper.params)
-        total += 1
+    hits, _, total = found_in_compositions(FAMILY, lower)
     assert total >= 5 and hits >= total - 1, (hits, total)

@@ -1,64 +1,28 @@
-"""The swing family (a right-handed golf swing, tennis forehand or baseball bat swing): generator, captions and
-detector (fixed seeds; the numbers measured are in the docstrings)."""
+"""The swing family (a right-handed golf swing, tennis forehand or baseball bat swing) beyond the contract of
+tests/test_family_contract.py: the feet stay flat while the pelvis turns, the shoulders turn past the hips and
+fast, the sport sets the grip and the height of the sweep, golf bends over the ball, the count is the number of
+swings, the captions state sport and count (fixed seeds; the numbers measured are in the docstrings)."""
 
 import functools
 
+import family_samples
 import numpy as np
 import pytest
+from family_samples import FPS, seeded
 
-from t2lm_jax.corpus.actions import registry, swing
-from t2lm_jax.corpus.body import ActionSample, Body, realize
+from t2lm_jax.corpus.body import ActionSample
 from t2lm_jax.corpus.captions import captions_for
-from t2lm_jax.corpus.phrasing import CaptionError, render, tag
-from t2lm_jax.eval.detectors import detector
-from t2lm_jax.eval.kinematics import Kinematics
-from t2lm_jax.families import spec
+from t2lm_jax.corpus.phrasing import CaptionError
 
 FAMILY = "swing"
-FEET = {"left": (7, 10), "right": (8, 11)}  # ankle, toe joints
 PELVIS, L_HIP, R_HIP, L_KNEE, R_KNEE = 0, 1, 2, 4, 5
 L_SHOULDER, R_SHOULDER, L_WRIST, R_WRIST = 16, 17, 20, 21
-FPS = 20
 SPORT_LEMMAS = {"golf": {"golf", "club", "golfer"}, "tennis": {"tennis", "forehand", "racket"},
                 "baseball": {"baseball", "bat", "batter"}}
 TWO_WORDS = {"twice", "two", "2", "couple"}
 
-
-def body_for(seed):
-    return Body.sample(np.random.default_rng([1000, seed]))
-
-
-@functools.lru_cache(maxsize=None)
-def sample(seed):
-    body = body_for(seed)
-    action = swing.generate(np.random.default_rng([7, seed]), body)
-    return action, realize(action.track, body)
-
-
-def samples_where(number, **wanted):
-    found, seed = [], 0
-    while len(found) < number:
-        action, joints = sample(seed)
-        if all(action.params[key] == value for key, value in wanted.items()):
-            found.append((action, joints))
-        seed += 1
-    return found
-
-
-@functools.lru_cache(maxsize=None)
-def other_samples(per_family=3):
-    """A few motions of every other family."""
-    out = {}
-    for name, module in registry().items():
-        if name == FAMILY:
-            continue
-        items = []
-        for k in range(per_family):
-            body = Body.sample(np.random.default_rng([77, k]))
-            action = module.generate(np.random.default_rng([5, k]), body)
-            items.append((action, realize(action.track, body)))
-        out[name] = items
-    return out
+sample = functools.partial(seeded, FAMILY)  # (sample, joints) of a seed
+samples_where = functools.partial(family_samples.samples_where, FAMILY)  # the first samples with these params
 
 
 def facing(joints, left, right):
@@ -67,39 +31,22 @@ def facing(joints, left, right):
     return np.degrees(np.unwrap(np.arctan2(-across[:, 2], across[:, 0])))
 
 
-def test_deterministic_for_a_seed():
-    body = body_for(3)
-    a = swing.generate(np.random.default_rng(11), body)
-    b = swing.generate(np.random.default_rng(11), body)
-    assert a.params == b.params
-    np.testing.assert_array_equal(realize(a.track, body), realize(b.track, body))
-    c = swing.generate(np.random.default_rng(12), body)
-    assert a.track.num_frames != c.track.num_frames or not np.array_equal(a.track.angles, c.track.angles)
-
-
-def test_lengths_and_params_follow_the_spec():
-    attributes = spec(FAMILY).attributes
+def test_one_or_two_swings_and_every_combination_turns_up():
     seen = set()
     for seed in range(40):
-        action, joints = sample(seed)
-        assert action.family == FAMILY and 41 <= len(joints) <= 196 and np.isfinite(joints).all()
-        assert set(attributes) <= set(action.params)
-        assert all(key in attributes or key.startswith("_") for key in action.params)
-        assert action.params["sport"] in attributes["sport"]
-        assert isinstance(action.params["count"], int) and 1 <= action.params["count"] <= 2
+        action, _ = sample(seed)
+        assert 1 <= action.params["count"] <= 2
         assert len(action.params["_contact"]) == action.params["count"]
         seen.add((action.params["sport"], action.params["count"]))
     assert len(seen) == 6
 
 
 def test_feet_stay_planted_while_the_pelvis_turns():
-    """Both feet flat and fixed for the whole clip (the legs are solved around the turning pelvis)."""
+    """Both feet planted for the whole clip (the legs are solved around the turning pelvis; a foot planted the
+    whole clip never moves: the contract), calm ends, the hands fast but not too fast."""
     for seed in range(10):
         action, joints = sample(seed)
-        assert joints[..., 1].min() >= -1e-6 and action.track.planted.min() == 1.0
-        for side in ("left", "right"):
-            moved = np.linalg.norm(np.diff(joints[:, FEET[side]], axis=0), axis=-1)
-            assert moved.max() < 1e-3, (seed, side)  # no sliding, no lifting
+        assert action.track.planted.min() == 1.0
         speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
         assert speed[:2].max() < 0.1 and speed[-2:].max() < 0.1, seed
         assert speed.max() < 16.0  # the hands peak at 7.5-14 m/s (a bat's or club's grip moves that fast)
@@ -148,36 +95,16 @@ def test_count_is_the_number_of_swings():
             assert int(np.sum(fast[1:] & ~fast[:-1]) + fast[0]) == count, action.params
 
 
-def test_captions_are_valid_and_state_sport_and_count():
+def test_captions_state_sport_and_count():
     for seed in range(20):
         action, _ = sample(seed)
-        captions = captions_for(action, np.random.default_rng(seed))
-        assert len(captions) == 6 and len({c.caption for c in captions}) == 6
         sport, count = action.params["sport"], action.params["count"]
-        for caption in captions:
+        for caption in captions_for(action, np.random.default_rng(seed)):
             lemmas = {token.split("/")[0] for token in caption.tokens}
-            assert lemmas & swing.KEYWORDS, caption.caption
             assert lemmas & SPORT_LEMMAS[sport], caption.caption
             assert not any(lemmas & SPORT_LEMMAS[other] for other in SPORT_LEMMAS if other != sport), caption.caption
             words = set(caption.caption.rstrip(".").replace(",", "").split())
             assert (count == 2) == bool(words & TWO_WORDS), caption.caption
-
-
-def test_every_template_and_gerund_tags_in_every_form():
-    for sport in ("golf", "tennis", "baseball"):
-        for count in (1, 2):
-            params = {"sport": sport, "count": count}
-            for seed in range(3):
-                rng = np.random.default_rng(seed)
-                templates = swing.phrasings(params, rng)
-                assert len(templates.sentences) >= 6 and templates.phrases
-                for template in templates.sentences:
-                    for form in ("subject", "pronoun", "imperative"):
-                        tag(render(template, form, rng))
-                for template in templates.phrases:
-                    tag(render(template, "phrase", rng))
-                for gerund in swing.gerunds(params, rng):
-                    tag(render(gerund, "phrase", rng))
 
 
 def test_bad_params_are_rejected_by_the_phrasings():
@@ -185,22 +112,3 @@ def test_bad_params_are_rejected_by_the_phrasings():
                    {"count": 1}):
         with pytest.raises(CaptionError):
             captions_for(ActionSample(FAMILY, params, None), np.random.default_rng(0))
-
-
-def test_the_detector_finds_the_family_with_its_attributes():
-    """Measured on 60 seeds: 60/60 with the right sport and count, raw and after the HumanML3D feature round
-    trip."""
-    module = detector(FAMILY)
-    results = [(sample(seed)[0].params, module.detect(Kinematics.of(sample(seed)[1]))) for seed in range(60)]
-    hits = [d.present and d.attributes == {"sport": p["sport"], "count": p["count"]} for p, d in results]
-    assert np.mean(hits) >= 0.95, [(p, d.summary) for (p, d), hit in zip(results, hits) if not hit]
-
-
-def test_the_detector_does_not_fire_on_other_families():
-    """Measured: none of 10 motions of any other family (a throw or a punch turns the trunk on still hips, a turn
-    in place turns hips and shoulders together, stepping)."""
-    module = detector(FAMILY)
-    fired = {name: sum(module.detect(Kinematics.of(joints)).present for _, joints in items)
-             for name, items in other_samples().items()}
-    assert max(fired.values()) <= 1, fired
-    assert sum(fired.values()) <= 0.03 * sum(len(items) for items in other_samples().values()), fired

@@ -1,67 +1,33 @@
-"""The throw family (a ball thrown overarm or underarm with one hand): generator, captions and detector (fixed
-seeds; the numbers measured are in the docstrings)."""
+"""The throw family (a ball thrown overarm or underarm with one hand) beyond the contract of
+tests/test_family_contract.py: the legs stay at rest, the throwing hand winds up and whips forward, overarm
+releases above the shoulder and underarm below, the count is the number of whips, the captions state hand, style
+and count, the action detector finds throws during other actions (fixed seeds; the numbers measured are in the
+docstrings)."""
 
 import functools
 
+import family_samples
 import numpy as np
 import pytest
+from family_samples import FPS, found_in_compositions, seeded
 
-from t2lm_jax.corpus.actions import registry, throw
-from t2lm_jax.corpus.body import ActionSample, Body, realize
+from t2lm_jax.corpus.actions import throw
+from t2lm_jax.corpus.body import ActionSample
 from t2lm_jax.corpus.captions import captions_for
-from t2lm_jax.corpus.compose import compose
-from t2lm_jax.corpus.phrasing import CaptionError, render, tag
-from t2lm_jax.eval.detectors import detector
-from t2lm_jax.eval.kinematics import Kinematics, find_peaks
-from t2lm_jax.families import spec
+from t2lm_jax.corpus.phrasing import CaptionError
+from t2lm_jax.eval.kinematics import find_peaks
 
 FAMILY = "throw"
-FEET = {"left": (7, 10), "right": (8, 11)}  # ankle, toe joints
 LEG_JOINTS = [1, 2, 4, 5, 7, 8, 10, 11]
 SHOULDER = {"left": 16, "right": 17}
 WRIST = {"left": 20, "right": 21}
 OTHER = {"left": "right", "right": "left"}
-FPS = 20
 TWO_WORDS = {"twice", "two", "2", "couple"}
 OVERARM_WORDS = {"overarm", "overhand", "hurls", "hurl", "hurling", "flings", "fling", "head", "hard"}
 UNDERARM_WORDS = {"underarm", "underhand", "lobs", "lob", "hip", "gently"}
 
-
-def body_for(seed):
-    return Body.sample(np.random.default_rng([1000, seed]))
-
-
-@functools.lru_cache(maxsize=None)
-def sample(seed):
-    body = body_for(seed)
-    action = throw.generate(np.random.default_rng([7, seed]), body)
-    return action, realize(action.track, body)
-
-
-def samples_where(number, **wanted):
-    found, seed = [], 0
-    while len(found) < number:
-        action, joints = sample(seed)
-        if all(action.params[key] == value for key, value in wanted.items()):
-            found.append((action, joints))
-        seed += 1
-    return found
-
-
-@functools.lru_cache(maxsize=None)
-def other_samples(per_family=3):
-    """A few motions of every other family."""
-    out = {}
-    for name, module in registry().items():
-        if name == FAMILY:
-            continue
-        items = []
-        for k in range(per_family):
-            body = Body.sample(np.random.default_rng([77, k]))
-            action = module.generate(np.random.default_rng([5, k]), body)
-            items.append((action, realize(action.track, body)))
-        out[name] = items
-    return out
+sample = functools.partial(seeded, FAMILY)  # (sample, joints) of a seed
+samples_where = functools.partial(family_samples.samples_where, FAMILY)  # the first samples with these params
 
 
 def wrist_from_shoulder(joints, side):
@@ -70,26 +36,11 @@ def wrist_from_shoulder(joints, side):
     return vector * np.array([1.0 if side == "left" else -1.0, 1.0, 1.0])
 
 
-def test_deterministic_for_a_seed():
-    body = body_for(3)
-    a = throw.generate(np.random.default_rng(11), body)
-    b = throw.generate(np.random.default_rng(11), body)
-    assert a.params == b.params
-    np.testing.assert_array_equal(realize(a.track, body), realize(b.track, body))
-    c = throw.generate(np.random.default_rng(12), body)
-    assert a.track.num_frames != c.track.num_frames or not np.array_equal(a.track.angles, c.track.angles)
-
-
-def test_lengths_and_params_follow_the_spec():
-    attributes = spec(FAMILY).attributes
+def test_one_or_two_throws_released_and_every_combination_turns_up():
     seen = set()
     for seed in range(40):
-        action, joints = sample(seed)
-        assert action.family == FAMILY and 41 <= len(joints) <= 196 and np.isfinite(joints).all()
-        assert set(attributes) <= set(action.params)
-        assert all(key in attributes or key.startswith("_") for key in action.params)
-        assert action.params["hand"] in attributes["hand"] and action.params["style"] in attributes["style"]
-        assert isinstance(action.params["count"], int) and 1 <= action.params["count"] <= 2
+        action, _ = sample(seed)
+        assert 1 <= action.params["count"] <= 2
         assert len(action.params["_release"]) == action.params["count"]
         seen.add((action.params["hand"], action.params["style"], action.params["count"]))
     assert len(seen) == 8  # every combination turns up
@@ -98,10 +49,7 @@ def test_lengths_and_params_follow_the_spec():
 def test_feet_planted_legs_at_rest_calm_ends():
     for seed in range(10):
         action, joints = sample(seed)
-        assert joints[..., 1].min() >= -1e-6 and action.track.planted.min() == 1.0
-        for side in ("left", "right"):
-            moved = np.linalg.norm(np.diff(joints[:, FEET[side]][:, :, [0, 2]], axis=0), axis=-1)
-            assert moved.max() < 1e-3, (seed, side)  # no sliding
+        assert action.track.planted.min() == 1.0
         assert np.abs(action.track.angles[:, LEG_JOINTS]).max() == 0.0  # the legs are the lower action's
         speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1) * FPS
         assert speed[:2].max() < 0.1 and speed[-2:].max() < 0.1, seed
@@ -143,48 +91,16 @@ def test_count_is_the_number_of_whips():
             assert len(peaks) == count, (action.params, peaks)
 
 
-def test_captions_are_valid_and_state_hand_style_and_count():
+def test_captions_state_hand_style_and_count():
     for seed in range(20):
         action, _ = sample(seed)
-        captions = captions_for(action, np.random.default_rng(seed))
-        assert len(captions) == 6 and len({c.caption for c in captions}) == 6
         hand, style, count = action.params["hand"], action.params["style"], action.params["count"]
-        for caption in captions:
-            lemmas = {token.split("/")[0] for token in caption.tokens}
-            assert lemmas & throw.KEYWORDS, caption.caption
+        for caption in captions_for(action, np.random.default_rng(seed)):
             words = set(caption.caption.rstrip(".").replace(",", "").split())
             assert hand in words and OTHER[hand] not in words, caption.caption
             assert (count == 2) == bool(words & TWO_WORDS), caption.caption
             wrong = UNDERARM_WORDS if style == "overarm" else OVERARM_WORDS
             assert not words & wrong, caption.caption
-
-
-def test_every_template_and_gerund_tags_in_every_form():
-    for hand in ("left", "right"):
-        for style in ("overarm", "underarm"):
-            for count in (1, 2):
-                params = {"hand": hand, "style": style, "count": count}
-                for seed in range(3):
-                    rng = np.random.default_rng(seed)
-                    templates = throw.phrasings(params, rng)
-                    assert len(templates.sentences) >= 6 and templates.phrases
-                    for template in templates.sentences:
-                        for form in ("subject", "pronoun", "imperative"):
-                            tag(render(template, form, rng))
-                    for template in templates.phrases:
-                        tag(render(template, "phrase", rng))
-                    for gerund in throw.gerunds(params, rng):
-                        tag(render(f"walks forward while {gerund}", "subject", rng))
-                        tag(render(f"walking forward while {gerund}", "phrase", rng))
-
-
-def test_mirrored_params_give_mirrored_captions():
-    for seed in range(10):
-        action, _ = sample(seed)
-        mirrored = dict(action.params, hand=OTHER[action.params["hand"]])
-        original = captions_for(action, np.random.default_rng(seed))
-        flipped = captions_for(ActionSample(FAMILY, mirrored, None), np.random.default_rng(seed))
-        assert [c.mirrored() for c in original] == flipped
 
 
 def test_bad_params_are_rejected_by_the_phrasings():
@@ -198,45 +114,9 @@ def test_parts_are_both_arms():
     assert throw.parts(sample(0)[0].params) == frozenset({"left_arm", "right_arm"})
 
 
-def _judged(detection, params):
-    return detection.present and detection.attributes == {key: params[key] for key in ("hand", "style", "count")}
-
-
-def test_the_detector_finds_the_family_with_its_attributes():
-    """Measured on 60 seeds: 60/60 with the right hand, style and count, raw and after the HumanML3D feature
-    round trip."""
-    module = detector(FAMILY)
-    results = [(sample(seed)[0].params, module.detect(Kinematics.of(sample(seed)[1]))) for seed in range(60)]
-    hits = [_judged(d, params) for params, d in results]
-    assert np.mean(hits) >= 0.95, [(p, d.summary) for (p, d), hit in zip(results, hits) if not hit]
-
-
-def test_the_detector_does_not_fire_on_other_families():
-    """Measured: none of 10 motions of any other family (a punch never winds up behind the shoulder, a jump's
-    arms swing together, a running arm stays bent and low)."""
-    module = detector(FAMILY)
-    fired = {name: sum(module.detect(Kinematics.of(joints)).present
-                       or module.detect_action(Kinematics.of(joints)).present for _, joints in items)
-             for name, items in other_samples().items()}
-    assert max(fired.values()) <= 1, fired
-    assert sum(fired.values()) <= 0.03 * sum(len(items) for items in other_samples().values()), fired
-
-
 @pytest.mark.parametrize("lower", ["walk", "run", "squat"])
 def test_the_action_detector_finds_throws_during_other_actions(lower):
     """Composed with the lower-body action: measured 20/20 each with walk, run, squat, sit, stand,
     walk_sideways, side_step and turn; the plain lower action is a throw in none of those 20."""
-    lower_module = registry()[lower]
-    module = detector(FAMILY)
-    hits = total = plain = 0
-    for k in range(8):
-        rng = np.random.default_rng([9, k])
-        body = Body.sample(rng)
-        base, upper = lower_module.generate(rng, body), throw.generate(rng, body)
-        composed = compose(base, upper, throw.parts(upper.params), rng)
-        if composed is None:
-            continue
-        hits += _judged(module.detect_action(Kinematics.of(realize(composed.track, body))), upper.params)
-        plain += module.detect_action(Kinematics.of(realize(base.track, body))).present
-        total += 1
+    hits, plain, total = found_in_compositions(FAMILY, lower)
     assert total >= 5 and hits >= total - 1 and plain == 0, (hits, plain, total)

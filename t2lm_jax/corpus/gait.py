@@ -685,6 +685,42 @@ def lateral(rng, body, side, num_steps, stride, step_frames, swing_frames, pause
 
 
 
+def place_foot(psi: float, foot: str, half_width: float, ankle_back: float) -> tuple[float, float]:
+    """(x, z) of a foot standing `half_width` to its side of the pelvis and `ankle_back` behind it, the body
+    turned (about the pelvis) to heading `psi`."""
+    left = SIGN[foot] * half_width
+    return left * np.cos(psi) - ankle_back * np.sin(psi), -left * np.sin(psi) - ankle_back * np.cos(psi)
+
+
+def turning_stances(heading: np.ndarray, landings: np.ndarray, swing_frames: float, step_frames: float, lead: str,
+                    half_width: float, ankle_back: float, push_pitch: float, land_pitch: float,
+                    knee=None, step_knee=None) -> dict:
+    """The stances of turning on the spot by stepping: both feet at the start (heading 0), then a step of
+    each foot in turn (`lead` first) landing at each of `landings` (frames), turned to the heading a step
+    later (the last two steps: to the final heading); a foot pushes off (2 frames, `push_pitch`)
+    `swing_frames` before it lands again and lands toe first (1 frame, `land_pitch`). knee / step_knee: the
+    stance knee functions of the standing feet and of the steps; the last stances last to the end."""
+    num_frames = len(heading)
+    trail = "right" if lead == "left" else "left"
+    stances = {}
+    for foot in SIDES:
+        x, z = place_foot(0.0, foot, half_width, ankle_back)
+        stances[foot] = [Stance(0, 0, x, z, SIGN[foot] * 0.06, knee=knee)]
+    for k in range(len(landings)):
+        foot = lead if k % 2 == 0 else trail
+        previous = stances[foot][-1]
+        previous.off = int(round(landings[k] - swing_frames))
+        previous.push_frames, previous.push_pitch = 2, push_pitch
+        target = heading[min(int(round(landings[k] + step_frames)), num_frames - 1)] if k < len(landings) - 2 \
+            else heading[-1]
+        x, z = place_foot(target, foot, half_width, ankle_back)
+        stances[foot].append(Stance(int(round(landings[k])), 0, x, z, target + SIGN[foot] * 0.06, land_frames=1,
+                                    land_pitch=land_pitch, knee=step_knee))
+    for foot in SIDES:
+        stances[foot][-1].off = num_frames - 1
+    return stances
+
+
 def ease(progress):
     """0 -> 1, smooth start and stop with a steady middle (a smoothstep of a stretched ramp)."""
     p = np.clip(np.asarray(progress, np.float64), 0.0, 1.0)

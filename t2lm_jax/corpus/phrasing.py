@@ -404,6 +404,49 @@ def with_limb(side: str, r, singular: str, plural: str) -> str:
     return pick(r, options)
 
 
+# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
+GERUND_WORDS = 8
+
+
+def fitting(templates, tries: int = 8, limit: int = GERUND_WORDS) -> list[str]:
+    """One text of at most `limit` words from each template (a function drawing a text: it draws again, up
+    to `tries` times, while the text is longer), without repeats. Word counts are the same for either side,
+    so the draws of mirrored params stay in step."""
+    texts = []
+    for template in templates:
+        for _ in range(tries):
+            text = " ".join(template().split())
+            if len(text.split()) <= limit:
+                texts.append(text)
+                break
+    return list(dict.fromkeys(texts))
+
+
+def short(texts, limit: int = GERUND_WORDS) -> list[str]:
+    """The distinct texts of at most `limit` words, in order, spaces normalised (word counts are the same
+    for either side, so the gerunds of mirrored params stay in step)."""
+    return list(dict.fromkeys(" ".join(t.split()) for t in texts if len(t.split()) <= limit))
+
+
+def short_turns(side: str, deg: int, r: np.random.Generator) -> tuple[list[str], list[str]]:
+    """(turn phrases of at most 4 words without "turning", turn nouns of at most 6 words), each shuffled:
+    the turns of a walk's or a run's gerunds (word counts are the same for either side)."""
+    turns = [t for t in shuffled(r, turn_phrases(side, deg, r)) if len(t.split()) <= 4 and "turning" not in t]
+    nouns = [n for n in shuffled(r, turn_nouns(side, deg, r)) if len(n.split()) <= 6]
+    return turns, nouns
+
+
+def turning_gerunds(gaits: Sequence[str], frames: Sequence[str], turns: Sequence[str],
+                    nouns: Sequence[str]) -> list[str]:
+    """Gerunds of a gait that turns: for gait k, every frame ("{g} and turning {t}") with the next turn
+    phrases in turn, then "{gait} and making {noun k}" (while there are nouns)."""
+    candidates = []
+    for k, gait in enumerate(gaits):
+        candidates += [frame.format(g=gait, t=turns[(k * len(frames) + f) % len(turns)])
+                       for f, frame in enumerate(frames)]
+        candidates += [f"{gait} and making {n}" for n in nouns[k:k + 1]]
+    return candidates
+
 
 class Phrasings(NamedTuple):
     """A family's candidate templates for one set of params: sentences (predicates, or sentences
@@ -443,11 +486,10 @@ def words_of(text: str) -> list[str]:
 
 
 __all__ = [
-    "CLOCKWISE", "DIRECTION", "END_STILL", "END_STOP", "FORMS", "IMPERATIVE_POSSESSIVES", "MAX_CAPTION_WORDS",
-    "ONES", "PLURAL_SUBJECTS", "POS_TAGS", "PRONOUNS", "SPEED_ADJ", "SPEED_ADV", "SPEED_FRONT", "SPEED_PRE",
-    "START_STANDING", "SUBJECTS", "TENS", "CaptionError", "Phrasings", "angle_adjective", "angle_words",
-    "checked_side", "choice", "count_noun", "count_param", "count_times", "lexicon", "lexicon_sources", "limb",
-    "merge_lexicons",
-    "number", "number_words", "parse_lexicon", "pick", "render", "shuffled", "tag", "third_person", "turn_nouns",
-    "turn_phrases", "with_limb", "words_of",
+    "CLOCKWISE", "DIRECTION", "END_STILL", "END_STOP", "FORMS", "GERUND_WORDS", "IMPERATIVE_POSSESSIVES",
+    "MAX_CAPTION_WORDS", "ONES", "PLURAL_SUBJECTS", "POS_TAGS", "PRONOUNS", "SPEED_ADJ", "SPEED_ADV", "SPEED_FRONT",
+    "SPEED_PRE", "START_STANDING", "SUBJECTS", "TENS", "CaptionError", "Phrasings", "angle_adjective", "angle_words",
+    "checked_side", "choice", "count_noun", "count_param", "count_times", "fitting", "lexicon", "lexicon_sources",
+    "limb", "merge_lexicons", "number", "number_words", "parse_lexicon", "pick", "render", "short", "short_turns",
+    "shuffled", "tag", "third_person", "turn_nouns", "turn_phrases", "turning_gerunds", "with_limb", "words_of",
 ]

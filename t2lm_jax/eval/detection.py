@@ -108,6 +108,14 @@ def feet_planted(kin: Kinematics) -> float:
     return float(kin.foot_height.max())
 
 
+def in_place(kin: Kinematics, measurements: dict) -> bool:
+    """Both feet on the floor (FEET_PLANTED) and the pelvis within IN_PLACE_MAX_MOVE of where it started:
+    an action done standing in place; adds max_foot_height_m and moved_m to `measurements`."""
+    measurements["max_foot_height_m"] = rounded(feet_planted(kin), 3)
+    measurements["moved_m"] = rounded(kin.travel()["net"], 2)
+    return measurements["max_foot_height_m"] <= FEET_PLANTED and measurements["moved_m"] <= IN_PLACE_MAX_MOVE
+
+
 UPRIGHT_MAX_DROP = 0.05         # standing upright: pelvis at most this far below standing (m) ...
 UPRIGHT_MAX_PITCH = 25.0        # ... trunk pitch (degrees) ...
 UPRIGHT_MAX_LEAN = 12.0         # ... and sideways lean (degrees), both feet planted (FEET_PLANTED)
@@ -192,6 +200,16 @@ STRAIGHT_MAX_DEG = 22.5         # a path whose facing turns less than this is st
 CIRCLE_MIN_DEG = 225.0          # ... at least this much: a circle
 
 
+def stated_path_attributes(family: str, params: Mapping[str, Any]) -> dict:
+    """The judged attributes of a walk's or a run's params: every attribute they state, the turn side and
+    angle only for turning paths (the `expected_from_params` of both)."""
+    out = stated_attributes(family, params)
+    if params.get("path") == "straight":
+        out.pop("turn_side", None)
+        out.pop("turn_deg", None)
+    return out
+
+
 def turn_attributes(kin: Kinematics, measurements: dict) -> dict:
     """The path of a walk or run (straight / turn / circle) and its turn side and degrees; adds
     facing_change_deg to `measurements`."""
@@ -258,7 +276,6 @@ __all__ = [
     "SIDEWAYS_MIN_ACROSS", "SIDEWAYS_MIN_M", "SIDEWAYS_PAUSE", "SIT_KNEE", "SIT_MAX_SHIN", "SIT_MIN_FRAMES",
     "STAND_KNEE", "STRAIGHT_MAX_DEG", "UPRIGHT_MAX_DROP", "UPRIGHT_MAX_LEAN", "UPRIGHT_MAX_PITCH",
     "WALK_FLIGHT_HEIGHT", "WALK_MIN_ALONG", "WALK_RUN_SPEED", "absent", "band", "feet_planted", "flights",
-    "hands_distance", "raised_straight", "rounded", "seated", "shin_forward", "sideways", "standing",
-    "stated_attributes", "steps",
-    "turn_attributes", "two_footed_flights", "upright",
+    "hands_distance", "in_place", "raised_straight", "rounded", "seated", "shin_forward", "sideways", "standing",
+    "stated_attributes", "stated_path_attributes", "steps", "turn_attributes", "two_footed_flights", "upright",
 ]

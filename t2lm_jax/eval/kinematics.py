@@ -307,6 +307,15 @@ class Kinematics:
         return (np.degrees(np.arctan2(vector[:, 2], vector[:, 1])),
                 np.degrees(np.arctan2(vector[:, 0], vector[:, 1])))
 
+    def wrist_in_trunk(self, side: str) -> np.ndarray:
+        """[T, 3] wrist minus shoulder (outward, up, ahead) with up and ahead along the trunk (the body frame
+        pitched with the pelvis-to-neck line), so that leaning or sitting down does not read as the hands
+        moving."""
+        vector = self.wrist_from_shoulder(side)
+        pitch = np.radians(self.trunk()[0])
+        c, s = np.cos(pitch), np.sin(pitch)
+        return np.stack([vector[:, 0], c * vector[:, 1] + s * vector[:, 2], -s * vector[:, 1] + c * vector[:, 2]], -1)
+
     def leg_from_hip(self, side: str) -> np.ndarray:
         """[T, 3] ankle minus hip in the body frame, lateral axis pointing outward for that side."""
         vector = self.body[:, ANKLE[side]] - self.body[:, HIP[side]]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from t2lm_jax.corpus.body import FPS, HEAD, L_SHOULDER, L_WRIST, NECK, ActionSample, Body, PoseTrack
-from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, pick
+from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, fitting, pick
 from t2lm_jax.corpus.poses import (
     DEG, SIGN, apply_arm, checked_length, frames, plateau, rest_arm, rest_joints, solve_arm,
 )
@@ -82,18 +82,18 @@ _WHERE = {"front": ["in front of {poss} chest", "in front of the body", "in fron
           "overhead": ["above {poss} head", "over the head", "overhead", "high above {poss} head", "above the head"]}
 
 
-def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
-    """Candidate caption templates true of a clap motion with params `p`."""
+def _words(p: dict, r: np.random.Generator) -> tuple:
+    """The params of a clap and the phrases its captions and gerunds draw from `r` (each call draws anew):
+    (count, position, where(), times(), claps())."""
     count = count_param(p, "count", 1, 20)
     position = choice(p, "position", ("front", "overhead"))
+    return (count, position, lambda: pick(r, _WHERE[position]), lambda: count_times(count, r),
+            lambda: count_noun(count, "clap", "claps", "", r))
 
-    def where():
-        return pick(r, _WHERE[position])
 
-    def times():
-        return count_times(count, r)
-
-    claps = lambda: count_noun(count, "clap", "claps", "", r)  # noqa: E731
+def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
+    """Candidate caption templates true of a clap motion with params `p`."""
+    count, position, where, times, claps = _words(p, r)
     lead = {"front": "holds the hands in front and claps", "overhead": "raises the hands over the head and claps"}
     sentences = [f"claps {times()} {where()}", f"claps {{poss}} hands {where()} {times()}", f"does {claps()} {where()}",
                  f"{lead[position]} {times()}", f"claps {{poss}} hands together {times()} {where()}",
@@ -111,39 +111,12 @@ def parts(params: dict) -> frozenset:
     return frozenset({"left_arm", "right_arm"})
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
-def _fitting(templates, tries: int = 8) -> list[str]:
-    """One text of at most GERUND_WORDS words from each template (a function drawing a text: it draws again,
-    up to `tries` times, while the text is longer), without repeats. Word counts are the same for either side,
-    so the draws of mirrored params stay in step."""
-    texts = []
-    for template in templates:
-        for _ in range(tries):
-            text = " ".join(template().split())
-            if len(text.split()) <= GERUND_WORDS:
-                texts.append(text)
-                break
-    return list(dict.fromkeys(texts))
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a clap with params `p`, for compositions ("clapping {poss} hands three times
     at chest height", "clapping above {poss} head twice")."""
-    count = count_param(p, "count", 1, 20)
-    position = choice(p, "position", ("front", "overhead"))
-
-    def where():
-        return pick(r, _WHERE[position])
-
-    def times():
-        return count_times(count, r)
-
-    claps = lambda: count_noun(count, "clap", "claps", "", r)  # noqa: E731
-    return _fitting([lambda: f"clapping {times()} {where()}", lambda: f"clapping {where()} {times()}",
-                     lambda: f"clapping {{poss}} hands {where()} {times()}",
-                     lambda: f"clapping {{poss}} hands {times()} {where()}", lambda: f"giving {claps()} {where()}",
-                     lambda: f"doing {claps()} {where()}",
-                     lambda: f"clapping {{poss}} hands together {times()} {where()}"])
+    _, _, where, times, claps = _words(p, r)
+    return fitting([lambda: f"clapping {times()} {where()}", lambda: f"clapping {where()} {times()}",
+                    lambda: f"clapping {{poss}} hands {where()} {times()}",
+                    lambda: f"clapping {{poss}} hands {times()} {where()}", lambda: f"giving {claps()} {where()}",
+                    lambda: f"doing {claps()} {where()}",
+                    lambda: f"clapping {{poss}} hands together {times()} {where()}"])

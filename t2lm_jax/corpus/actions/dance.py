@@ -27,7 +27,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from t2lm_jax.corpus.body import FPS, SIDES, ActionSample, Body
-from t2lm_jax.corpus.gait import MAX_FRAMES, Plan, Stance, Swing, build, ease, scale, trunk
+from t2lm_jax.corpus.gait import MAX_FRAMES, Plan, Stance, Swing, build, ease, scale, trunk, turning_stances
 from t2lm_jax.corpus.phrasing import Phrasings, choice, pick
 from t2lm_jax.corpus.poses import DEG, OTHER, SIGN, apply_arm, checked_length, frames, plateau, rest_arm
 
@@ -205,28 +205,8 @@ def _spin(rng: np.random.Generator, body: Body) -> ActionSample:
     dip = rng.uniform(0.15, 0.25)
     prep = plateau(num_frames, d["start"], turning - 2, turning + 2, turning + 0.5 * step_frames)
     knee = lambda f: 0.12 + dip * np.interp(f, t, prep)  # noqa: E731
-
-    def place(psi, foot):
-        left = SIGN[foot] * half_width
-        return left * np.cos(psi) - ankle_back * np.sin(psi), -left * np.sin(psi) - ankle_back * np.cos(psi)
-
-    stances = {}
-    for foot in SIDES:
-        x, z = place(0.0, foot)
-        stances[foot] = [Stance(0, 0, x, z, SIGN[foot] * 0.06, knee=knee)]
-    lead = side
-    for k in range(num_steps):
-        foot = lead if k % 2 == 0 else OTHER[lead]
-        previous = stances[foot][-1]
-        previous.off = int(round(landings[k] - swing_frames))
-        previous.push_frames, previous.push_pitch = 2, 0.35
-        ahead = min(int(round(landings[k] + step_frames)), num_frames - 1)
-        target = heading[ahead] if k < num_steps - 2 else heading[-1]
-        x, z = place(target, foot)
-        stances[foot].append(Stance(int(round(landings[k])), 0, x, z, target + SIGN[foot] * 0.06, land_frames=1,
-                                    land_pitch=0.15, knee=knee))
-    for foot in SIDES:
-        stances[foot][-1].off = num_frames - 1
+    stances = turning_stances(heading, landings, swing_frames, step_frames, side, half_width, ankle_back,
+                              push_pitch=0.35, land_pitch=0.15, knee=knee, step_knee=knee)
     pelvis = np.zeros((num_frames, 3))
     swing = {foot: Swing(height=0.05 * body_scale, peak=0.45, clearance=0.025 * body_scale) for foot in SIDES}
     plan = Plan(root_xz=np.zeros((num_frames, 2)), heading=heading, stances=stances, pelvis_angles=pelvis,

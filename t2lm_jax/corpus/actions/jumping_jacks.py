@@ -17,21 +17,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from t2lm_jax.corpus.body import (
-    FPS, L_COLLAR, L_ELBOW, PELVIS, R_COLLAR, R_ELBOW, SIDES, SPINE1, SPINE2, SPINE3, ActionSample, Body, PoseTrack,
-    euler_matrices,
-)
+from t2lm_jax.corpus.body import FPS, SIDES, ActionSample, Body, PoseTrack
 from t2lm_jax.corpus.gait import GRAVITY, Plan, Stance, Swing, build, scale, spline, standing_height
 from t2lm_jax.corpus.phrasing import Phrasings, count_noun, count_param, count_times, pick
-from t2lm_jax.corpus.poses import (
-    DEG, MAX_FRAMES, SHOULDER_JOINT, SIGN, WRIST, apply_arm, checked_length, keys, rest_arm,
-)
+from t2lm_jax.corpus.poses import DEG, MAX_FRAMES, SIGN, apply_arm, checked_length, keys, rest_arm, wrist_positions
 
 FAMILY = "jumping_jacks"
 # Lemmas of which every caption of the family contains at least one.
 KEYWORDS = frozenset({"jack", "star", "spread", "apart"})
-COLLAR = {"left": L_COLLAR, "right": R_COLLAR}
-ELBOW = {"left": L_ELBOW, "right": R_ELBOW}
 LEXICON = """
 jack = NOUN
 jacks jack NOUN
@@ -75,30 +68,11 @@ def _contact_frames(rng, sink, speed):
     return down, up
 
 
-def _wrist_x(body: Body, side: str, base: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """[N] body-frame x (left) of the wrist for arm poses [N, 4] (`apply_arm`'s order) added to the
-    base angles [22, 3]: forward kinematics of the chain pelvis, spine, collar, shoulder, elbow."""
-    offsets = body.rest_offsets
-    local = euler_matrices(base)
-    rotation, position = local[PELVIS], np.zeros(3)
-    for joint in (SPINE1, SPINE2, SPINE3, COLLAR[side], SHOULDER_JOINT[side]):
-        position = position + rotation @ offsets[joint]
-        if joint != SHOULDER_JOINT[side]:
-            rotation = rotation @ local[joint]
-    sign = SIGN[side]
-    shoulder = base[SHOULDER_JOINT[side]] + np.stack([-poses[:, 0], sign * poses[:, 2], sign * poses[:, 1]], -1)
-    elbow = base[ELBOW[side]] + np.stack([-poses[:, 3], np.zeros(len(poses)), np.zeros(len(poses))], -1)
-    upper = rotation @ euler_matrices(shoulder)
-    wrist = (position + upper @ offsets[ELBOW[side]]
-             + (upper @ euler_matrices(elbow)) @ offsets[WRIST[side]])
-    return wrist[:, 0]
-
-
 def _abduction_for(body: Body, side: str, base: np.ndarray, flex: float, elbow: float, apart_x: float) -> float:
     """The shoulder abduction (past vertical) that brings the wrist to `apart_x` from the midline."""
     grid = np.linspace(*TOP_ABDUCTION, 241)
     poses = np.stack([np.full_like(grid, flex), grid, np.zeros_like(grid), np.full_like(grid, elbow)], -1)
-    outward = SIGN[side] * _wrist_x(body, side, base, poses)  # falls as the arm passes vertical
+    outward = SIGN[side] * wrist_positions(body, side, base, poses)[:, 0]  # falls as the arm passes vertical
     return float(np.interp(-apart_x, -outward, grid))
 
 

@@ -19,14 +19,13 @@ from __future__ import annotations
 import numpy as np
 
 from t2lm_jax.corpus.body import (
-    L_ANKLE, L_COLLAR, L_ELBOW, L_FOOT, L_KNEE, PELVIS, R_ANKLE, R_COLLAR, R_ELBOW, R_FOOT, R_KNEE, SIDES, SPINE1,
-    SPINE2, SPINE3, ActionSample, Body, PoseTrack, euler_matrices, body_frame_joints,
+    L_ANKLE, L_FOOT, L_KNEE, R_ANKLE, R_FOOT, R_KNEE, SIDES, ActionSample, Body, PoseTrack, body_frame_joints,
 )
 from t2lm_jax.corpus.gait import scale
 from t2lm_jax.corpus.phrasing import Phrasings, choice, pick, with_limb
 from t2lm_jax.corpus.poses import (
-    DEG, OTHER, SHOULDER_JOINT, SIGN, WRIST, apply_arm, apply_legs, checked_length, frames, keys, rest_arm,
-    rest_joints,
+    DEG, OTHER, SHOULDER_JOINT, SIGN, WRIST, apply_arm, apply_legs, arm_chain, checked_length, frames, keys,
+    rest_arm, rest_joints, wrist_positions,
 )
 
 FAMILY = "pick_up"
@@ -44,8 +43,6 @@ crate = NOUN
 bag = NOUN
 """
 
-COLLAR = {"left": L_COLLAR, "right": R_COLLAR}
-ELBOW = {"left": L_ELBOW, "right": R_ELBOW}
 KNEE = {"left": L_KNEE, "right": R_KNEE}
 TOE = {"left": L_FOOT, "right": R_FOOT}
 KNEE_DEG = (100, 120)            # knee flexion at the bottom (deepened up to KNEE_MAX_DEG until the hand reaches)
@@ -80,35 +77,12 @@ IK_ITERATIONS = 40               # ... at most this many steps ...
 IK_TOLERANCE = 1e-6              # ... until a step is this small (rad)
 
 
-def _arm_chain(body: Body, side: str, base: np.ndarray):
-    """(shoulder position [3], the rotation above the shoulder [3, 3]) of the base angles [22, 3]
-    (pelvis at the origin): forward kinematics of pelvis, spine and collar."""
-    offsets = body.rest_offsets
-    local = euler_matrices(base)
-    rotation, position = local[PELVIS], np.zeros(3)
-    for joint in (SPINE1, SPINE2, SPINE3, COLLAR[side]):
-        position = position + rotation @ offsets[joint]
-        rotation = rotation @ local[joint]
-    return position + rotation @ offsets[SHOULDER_JOINT[side]], rotation
-
-
-def _wrists(body: Body, side: str, base: np.ndarray, chain, poses: np.ndarray) -> np.ndarray:
-    """[N, 3] wrist positions (pelvis at the origin) of arm poses [N, 4] (`apply_arm`'s order) on the base
-    angles, with `chain` = `_arm_chain(body, side, base)`."""
-    shoulder_position, above = chain
-    sign, zero = SIGN[side], np.zeros(len(poses))
-    shoulder = base[SHOULDER_JOINT[side]] + np.stack([-poses[:, 0], sign * poses[:, 2], sign * poses[:, 1]], -1)
-    elbow = base[ELBOW[side]] + np.stack([-poses[:, 3], zero, zero], -1)
-    upper = above @ euler_matrices(shoulder)
-    offsets = body.rest_offsets
-    return shoulder_position + upper @ offsets[ELBOW[side]] + (upper @ euler_matrices(elbow)) @ offsets[WRIST[side]]
-
-
 def _solve_arm(body: Body, side: str, base: np.ndarray, target, guess) -> np.ndarray:
     """Arm pose (4,) putting the wrist at `target` (pelvis at the origin) on the base angles, near `guess`
     (as close as the arm reaches): Gauss-Newton steps of at most IK_MAX_STEP within the joint bounds,
-    halved until the error falls, the Jacobian by finite differences from one batched forward pass."""
-    chain = _arm_chain(body, side, base)
+    halved until the error falls, the Jacobian by finite differences from one batched forward pass of
+    `poses.wrist_positions`."""
+    chain = arm_chain(body, side, base)
     guess = np.clip(np.asarray(guess, np.float64), ARM_LOWER, ARM_UPPER)
     steps = np.eye(4) * IK_DELTA
 
@@ -117,14 +91,14 @@ def _solve_arm(body: Body, side: str, base: np.ndarray, target, guess) -> np.nda
 
     pose = guess.copy()
     for _ in range(IK_ITERATIONS):
-        wrists = _wrists(body, side, base, chain, np.concatenate([pose[None], pose + steps]))
+        wrists = wrist_positions(body, side, base, np.concatenate([pose[None], pose + steps]), chain)
         error = residual(wrists[0], pose)
         jacobian = np.concatenate([((wrists[1:] - wrists[0]) / IK_DELTA).T, IK_REGULARISE * np.eye(4)])
         step = np.linalg.lstsq(jacobian, error, rcond=None)[0]
         step *= min(1.0, IK_MAX_STEP / max(np.abs(step).max(), 1e-12))
         for _ in range(IK_HALVINGS):
             trial = np.clip(pose - step, ARM_LOWER, ARM_UPPER)
-            trial_error = residual(_wrists(body, side, base, chain, trial[None])[0], trial)
+            trial_error = residual(wrist_positions(body, side, base, trial[None], chain)[0], trial)
             if trial_error @ trial_error < error @ error:
                 break
             step = 0.5 * step

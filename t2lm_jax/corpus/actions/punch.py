@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from t2lm_jax.corpus.body import L_SHOULDER, L_WRIST, NECK, ActionSample, Body, PoseTrack, body_frame_joints
-from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, pick, with_limb
+from t2lm_jax.corpus.phrasing import (
+    Phrasings, choice, count_noun, count_param, count_times, fitting, pick, with_limb,
+)
 from t2lm_jax.corpus.poses import (
     DEG, OTHER, SHOULDER_JOINT, SIGN, apply_arm, apply_legs, checked_length, frames, keys, plateau, rest_arm,
     rest_joints, solve_arm,
@@ -142,24 +144,6 @@ def parts(params: dict) -> frozenset:
     return frozenset({"left_arm", "right_arm"})
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
-def _fitting(templates, tries: int = 8) -> list[str]:
-    """One text of at most GERUND_WORDS words from each template (a function drawing a text: it draws again,
-    up to `tries` times, while the text is longer), without repeats. Word counts are the same for either side,
-    so the draws of mirrored params stay in step."""
-    texts = []
-    for template in templates:
-        for _ in range(tries):
-            text = " ".join(template().split())
-            if len(text.split()) <= GERUND_WORDS:
-                texts.append(text)
-                break
-    return list(dict.fromkeys(texts))
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a punch with params `p`, for compositions ("punching forward with the right fist
     twice", "throwing three punches with alternating hands")."""
@@ -174,17 +158,17 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
         alternating = lambda: count_noun(count, "alternating punch", "alternating punches", "", r)  # noqa: E731
         alt = lambda: pick(r, ["alternating hands", "alternating left/ADJ and right/ADJ hands",  # noqa: E731
                                "alternating left/NOUN and right/NOUN", "each hand in turn", "alternating fists"])
-        return _fitting([lambda: f"punching forward {times()} with {alt()}",
-                         lambda: f"throwing {punches()} with {alt()}",
-                         lambda: f"punching {times()}, alternating left/NOUN and right/NOUN",
-                         lambda: f"throwing {alternating()}", lambda: f"jabbing {times()} with {alt()}",
-                         lambda: f"striking forward {times()} with {alt()}",
-                         lambda: f"punching the air {times()} with {alt()}"])
+        return fitting([lambda: f"punching forward {times()} with {alt()}",
+                        lambda: f"throwing {punches()} with {alt()}",
+                        lambda: f"punching {times()}, alternating left/NOUN and right/NOUN",
+                        lambda: f"throwing {alternating()}", lambda: f"jabbing {times()} with {alt()}",
+                        lambda: f"striking forward {times()} with {alt()}",
+                        lambda: f"punching the air {times()} with {alt()}"])
 
     def fist():
         return with_limb(hand, r, pick(r, ["hand", "fist", "arm"]), "")
 
-    return _fitting([lambda: f"punching {times()} {fist()}", lambda: f"throwing {punches()} {fist()}",
-                     lambda: f"punching forward {fist()} {times()}", lambda: f"jabbing {times()} {fist()}",
-                     lambda: f"striking forward {fist()} {times()}", lambda: f"throwing {punches(hand)}",
-                     lambda: f"punching the air {fist()} {times()}", lambda: f"hitting the air {fist()} {times()}"])
+    return fitting([lambda: f"punching {times()} {fist()}", lambda: f"throwing {punches()} {fist()}",
+                    lambda: f"punching forward {fist()} {times()}", lambda: f"jabbing {times()} {fist()}",
+                    lambda: f"striking forward {fist()} {times()}", lambda: f"throwing {punches(hand)}",
+                    lambda: f"punching the air {fist()} {times()}", lambda: f"hitting the air {fist()} {times()}"])

@@ -18,7 +18,7 @@ A stroke takes the wrists 0.27-0.41 m out or in, the elbows opening or closing b
 are slow (peak wrist speed 0.4-1.1 m/s, several times slower than a punch). The feet stay planted and the
 legs at rest (in compositions the legs belong to the lower-body action); the lean is the spine's, and the
 head stays level. The arm poses are solved by a batched damped least-squares inverse kinematics on the given
-body (`solve_arms`, a few milliseconds for all poses of a clip) at five points of the straight line from the
+body (`poses.solve_arms`, a few milliseconds for all poses of a clip) at five points of the straight line from the
 chest to arms' length (a blend of the two end poses would swing the hands off that line, toward each other).
 """
 
@@ -30,6 +30,7 @@ from t2lm_jax.corpus.body import ActionSample, Body, PoseTrack, body_frame_joint
 from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, pick
 from t2lm_jax.corpus.poses import (
     DEG, SHOULDER_JOINT, SIGN, WRIST, apply_arm, checked_length, fit_length, frames, keys, rest_arm, rest_joints,
+    solve_arms,
 )
 
 FAMILY = "push"
@@ -81,43 +82,6 @@ IK_REGULARISE = 0.03    # pull toward the guess (metres of wrist error per radia
 KNOTS = np.linspace(0.0, 1.0, 5)  # reach fractions (chest .. arms' length) where the arm poses are solved
 
 
-def _apply_arm_frames(track: PoseTrack, side: str, pose: np.ndarray, frame_slice: slice) -> None:
-    """`apply_arm` on some frames of a track."""
-    track.shoulder_flex(side, pose[..., 0], frame_slice)
-    track.shoulder_abduct(side, pose[..., 1], frame_slice)
-    track.shoulder_twist(side, pose[..., 2], frame_slice)
-    track.elbow_flex(side, pose[..., 3], frame_slice)
-
-
-def solve_arms(body: Body, tasks, lower: np.ndarray = ARM_LOWER, upper: np.ndarray = ARM_UPPER,
-               iterations: int = IK_ITERATIONS) -> list[np.ndarray]:
-    """Arm poses (4,) putting wrists at targets, all solved together: `tasks` is a list of (side, target (3,),
-    guess (4,), base angles [22, 3] or None). Damped Gauss-Newton with a finite-difference Jacobian, pulled
-    toward the guess and kept within `lower`..`upper` (as `poses.solve_arm`, batched)."""
-    count = len(tasks)
-    poses = np.array([np.clip(guess, lower, upper) for _, _, guess, _ in tasks], np.float64)
-    guesses = poses.copy()
-    targets = np.array([target for _, target, _, _ in tasks], np.float64)
-    base = np.zeros((count, 5, 22, 3))
-    for i, (_, _, _, angles) in enumerate(tasks):
-        if angles is not None:
-            base[i] = angles
-    probes = np.concatenate([np.zeros((1, 4)), IK_STEP * np.eye(4)])  # the pose and its 4 perturbations
-    for _ in range(iterations):
-        track = PoseTrack.standing(5 * count)
-        track.angles[:] = base.reshape(-1, 22, 3)
-        for i, (side, _, _, _) in enumerate(tasks):
-            _apply_arm_frames(track, side, poses[i] + probes, slice(5 * i, 5 * i + 5))
-        joints = body_frame_joints(track, body).reshape(count, 5, 22, 3)
-        wrists = np.stack([joints[i, :, WRIST[side]] for i, (side, _, _, _) in enumerate(tasks)])
-        jacobian = np.swapaxes((wrists[:, 1:] - wrists[:, :1]) / IK_STEP, 1, 2)  # [n, 3, 4]
-        residual = wrists[:, 0] - targets
-        normal = np.swapaxes(jacobian, 1, 2) @ jacobian + IK_REGULARISE ** 2 * np.eye(4)
-        gradient = (np.swapaxes(jacobian, 1, 2) @ residual[..., None])[..., 0] + IK_REGULARISE ** 2 * (poses - guesses)
-        poses = np.clip(poses - np.linalg.solve(normal, gradient[..., None])[..., 0], lower, upper)
-    return list(poses)
-
-
 def _lean(value: float) -> np.ndarray:
     """The angles [22, 3] of standing with the trunk bent forward by `value` (radians, back if negative)."""
     track = PoseTrack.standing(1)
@@ -160,7 +124,8 @@ def _hand_poses(rng: np.random.Generator, body: Body, kind: str) -> tuple[dict, 
         for f in KNOTS:  # a blended pose would swing the hands off the line: solve along it
             tasks.append((side, near_target + f * (far_target - near_target), near_guess + f * (far_guess - near_guess),
                           _lean(near_lean + f * (far_lean - near_lean))))
-    solved = np.array(solve_arms(body, tasks)).reshape(2, len(KNOTS), 4)
+    solved = np.array(solve_arms(body, tasks, ARM_LOWER, ARM_UPPER, IK_ITERATIONS, IK_STEP, IK_REGULARISE))
+    solved = solved.reshape(2, len(KNOTS), 4)
     return {"left": solved[0], "right": solved[1]}, lean
 
 

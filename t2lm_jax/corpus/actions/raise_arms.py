@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from t2lm_jax.corpus.body import ActionSample, Body, PoseTrack
-from t2lm_jax.corpus.phrasing import Phrasings, choice, count_param, count_times, limb, pick
+from t2lm_jax.corpus.phrasing import Phrasings, choice, count_param, count_times, fitting, limb, pick
 from t2lm_jax.corpus.poses import DEG, SIGN, apply_arm, checked_length, frames, keys, rest_arm
 
 FAMILY = "raise_arms"
@@ -83,23 +83,22 @@ def _out_where(sides: str) -> dict:
             "sideways": [f"to the {sides}", "sideways"]}
 
 
-def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
-    """Candidate caption templates true of a raise_arms motion with params `p`."""
+def _words(p: dict, r: np.random.Generator) -> tuple:
+    """The params of a raise_arms motion and the phrases its captions and gerunds draw from `r` (each call
+    draws anew): (arms, direction, count, it, where(), arm(), limb(), out_where())."""
     arms = choice(p, "arms", ("left", "right", "both"))
     direction = choice(p, "direction", ("up", "forward", "sideways"))
     count = count_param(p, "count", 1, 9)
-    it = "them" if arms == "both" else "it"
     sides = "sides" if arms == "both" else "side"
+    return (arms, direction, count, "them" if arms == "both" else "it",
+            lambda: pick(r, _where(sides)[direction]), lambda: limb(arms, r, "arm", "arms"),
+            lambda: limb(arms, r, pick(r, ["arm", "arm", "hand"]), pick(r, ["arms", "arms", "hands"])),
+            lambda: pick(r, _out_where(sides)[direction]))
 
-    def where():
-        return pick(r, _where(sides)[direction])
 
-    def arm_():
-        return limb(arms, r, "arm", "arms")
-
-    def limb_():
-        return limb(arms, r, pick(r, ["arm", "arm", "hand"]), pick(r, ["arms", "arms", "hands"]))
-
+def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
+    """Candidate caption templates true of a raise_arms motion with params `p`."""
+    _, direction, count, it, where, arm_, limb_, out_where = _words(p, r)
     times = "" if count == 1 else count_times(count, r)
     again = "once" if count == 1 else count_times(count, r)
     sentences = [f"raises {limb_()} {where()} {times}", f"lifts {arm_()} {where()} {times}",
@@ -111,9 +110,6 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
     if direction == "up":
         sentences += [f"reaches {arm_()} up {times}", f"puts {limb_()} up {times}"]
     else:  # "holds ... out": places without "out"
-        def out_where():
-            return pick(r, _out_where(sides)[direction])
-
         sentences += [f"holds {arm_()} out {out_where()} {times}", f"holds out {arm_()} {out_where()} {times}"]
     phrases = [f"raising {arm_()} {where()} {times}", f"lifting {arm_()} {where()} {times}"]
     return Phrasings(sentences, phrases)
@@ -125,47 +121,13 @@ def parts(params: dict) -> frozenset:
     return frozenset({"left_arm", "right_arm"}) if arms == "both" else frozenset({f"{arms}_arm"})
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
-def _fitting(templates, tries: int = 8) -> list[str]:
-    """One text of at most GERUND_WORDS words from each template (a function drawing a text: it draws again,
-    up to `tries` times, while the text is longer), without repeats. Word counts are the same for either side,
-    so the draws of mirrored params stay in step."""
-    texts = []
-    for template in templates:
-        for _ in range(tries):
-            text = " ".join(template().split())
-            if len(text.split()) <= GERUND_WORDS:
-                texts.append(text)
-                break
-    return list(dict.fromkeys(texts))
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a raise_arms motion with params `p`, for compositions ("raising both arms above
     {poss} head", "holding the left arm out to the side")."""
-    arms = choice(p, "arms", ("left", "right", "both"))
-    direction = choice(p, "direction", ("up", "forward", "sideways"))
-    count = count_param(p, "count", 1, 9)
-    it = "them" if arms == "both" else "it"
-    sides = "sides" if arms == "both" else "side"
-
-    def where():
-        return pick(r, _where(sides)[direction])
-
-    def arm_():
-        return limb(arms, r, "arm", "arms")
-
-    def limb_():
-        return limb(arms, r, pick(r, ["arm", "arm", "hand"]), pick(r, ["arms", "arms", "hands"]))
+    _, direction, count, it, where, arm_, limb_, out_where = _words(p, r)
 
     def times():
         return "" if count == 1 else count_times(count, r)
-
-    def out_where():
-        return pick(r, _out_where(sides)[direction])
 
     templates = [lambda: f"raising {arm_()} {where()} {times()}", lambda: f"lifting {arm_()} {where()} {times()}",
                  lambda: f"raising {limb_()} {where()} {times()}", lambda: f"putting {arm_()} {where()} {times()}",
@@ -176,4 +138,4 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     else:
         templates += [lambda: f"holding {arm_()} out {out_where()} {times()}",
                       lambda: f"holding out {arm_()} {out_where()} {times()}"]
-    return _fitting(templates)
+    return fitting(templates)

@@ -11,7 +11,8 @@ import numpy as np
 from t2lm_jax.corpus.body import FPS, SIDES, ActionSample, Body
 from t2lm_jax.corpus.gait import MAX_FRAMES, Plan, Swing, arm_swing, build, gait_plan, pelvis_gait, scale, trunk
 from t2lm_jax.corpus.phrasing import (
-    END_STOP, START_STANDING, Phrasings, checked_side, choice, count_param, pick, shuffled, turn_nouns, turn_phrases,
+    END_STOP, START_STANDING, Phrasings, checked_side, choice, count_param, pick, short, short_turns, shuffled,
+    turn_nouns, turn_phrases, turning_gerunds,
 )
 
 FAMILY = "run"
@@ -140,10 +141,6 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
     return Phrasings(sentences, phrases)
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a run with params `p`, for compositions ("jogging forward", "sprinting ahead",
     "running forward and turning left")."""
@@ -156,17 +153,11 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     else:
         side = checked_side(p.get("turn_side"))
         deg = count_param(p, "turn_deg", 1, 1080)
-        # short turn phrases (word counts are the same for either side, so mirrored params stay in step)
-        turns = [t for t in shuffled(r, turn_phrases(side, deg, r)) if len(t.split()) <= 4 and "turning" not in t]
-        nouns = [n for n in shuffled(r, turn_nouns(side, deg, r)) if len(n.split()) <= 6]
+        turns, nouns = short_turns(side, deg, r)
         frames = ("{g} forward and turning {t}", "{g}, turning {t}", "{g} and turning {t}",
                   "{g} ahead and then turning {t}")
-        candidates = []
-        for k, g in enumerate(gaits):
-            candidates += [frame.format(g=g, t=turns[(k * len(frames) + f) % len(turns)])
-                           for f, frame in enumerate(frames)]
-            candidates += [f"{g} and making {n}" for n in nouns[k:k + 1]]
-    return list(dict.fromkeys(c for c in candidates if len(c.split()) <= GERUND_WORDS))
+        candidates = turning_gerunds(gaits, frames, turns, nouns)
+    return short(candidates)
 
 
 def caption_frames(params: dict) -> tuple[list, list]:

@@ -35,17 +35,18 @@ def generate(rng: np.random.Generator, body: Body) -> ActionSample:
 
 # --- captions --------------------------------------------------------------------------------------
 
-def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
-    """Candidate caption templates true of a side_step motion with params `p`."""
+def _words(p: dict, r: np.random.Generator) -> tuple:
+    """The params of a side_step motion and the phrases its captions and gerunds draw from `r` (each call
+    draws anew): (side, steps, to_side(), times(), how_many())."""
     side = checked_side(choice(p, "side", ("left", "right")))
     steps = count_param(p, "steps", 1, 9)
+    return (side, steps, lambda: pick(r, [f"to the {side}/NOUN", f"to the {side}/NOUN", f"toward the {side}/NOUN"]),
+            lambda: count_times(steps, r), lambda: number(steps, r))
 
-    def to_side():
-        return pick(r, [f"to the {side}/NOUN", f"to the {side}/NOUN", f"toward the {side}/NOUN"])
 
-    def times():
-        return count_times(steps, r)
-
+def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
+    """Candidate caption templates true of a side_step motion with params `p`."""
+    side, steps, to_side, times, how_many = _words(p, r)
     if steps == 1:
         sentences = [f"takes a step {to_side()}", f"steps/VERB {to_side()} once", f"sidesteps once {to_side()}",
                      f"takes a single step {to_side()} and stands", f"steps/VERB sideways {to_side()} one time",
@@ -53,7 +54,6 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
                      f"moves one step {to_side()}"]
         phrases = [f"a step {to_side()}", f"a single sidestep/NOUN {to_side()}", f"one side step/NOUN {side}ward"]
         return Phrasings(sentences, phrases)
-    how_many = lambda: number(steps, r)  # noqa: E731
     sentences = [f"takes {how_many()} steps/NOUN {to_side()}", f"steps/VERB {to_side()} {times()}",
                  f"sidesteps {times()} {to_side()}", f"takes {how_many()} side steps/NOUN {to_side()}",
                  f"steps/VERB sideways {times()} {to_side()}",
@@ -69,20 +69,11 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a side_step motion with params `p`, for compositions ("taking two steps to the
     left", "stepping to the right once")."""
-    side = checked_side(choice(p, "side", ("left", "right")))
-    steps = count_param(p, "steps", 1, 9)
-
-    def to_side():
-        return pick(r, [f"to the {side}/NOUN", f"to the {side}/NOUN", f"toward the {side}/NOUN"])
-
-    def times():
-        return count_times(steps, r)
-
+    side, steps, to_side, times, how_many = _words(p, r)
     if steps == 1:
         return [f"taking a step {to_side()}", f"stepping {to_side()} once", f"sidestepping once {to_side()}",
                 f"taking a single step {to_side()}", f"stepping sideways {to_side()} one time",
                 f"stepping {side}ward once", f"making one sidestep/NOUN {to_side()}"]
-    how_many = lambda: number(steps, r)  # noqa: E731
     # at most eight words: "sidestepping a couple of times toward the left"
     return [f"taking {how_many()} steps/NOUN {to_side()}", f"stepping {to_side()} {times()}",
             f"sidestepping {times()} {to_side()}", f"taking {how_many()} side steps/NOUN {to_side()}",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from t2lm_jax.corpus.body import ActionSample, Body, PoseTrack
-from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, pick
+from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, pick, short
 from t2lm_jax.corpus.poses import DEG, apply_arm, apply_legs, checked_length, fit_length, frames, keys, rest_arm
 
 FAMILY = "squat"
@@ -123,10 +123,6 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
     return Phrasings(sentences, phrases)
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a squat with params `p`, for compositions ("squatting deeply twice", "doing a
     deep squat"). They leave the arms out: in a composition the upper action moves them."""
@@ -149,4 +145,4 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     bends = lambda: count_noun(count, "knee bend", "knee bends", d_adj(), r)  # noqa: E731
     candidates = [f"squatting {d_adv()} {times()}", f"doing {squats()}", f"crouching {d_adv()} {times()}",
                   f"doing {bends()}", f"performing {squats()}"]
-    return list(dict.fromkeys(c for c in candidates if len(c.split()) <= GERUND_WORDS))
+    return short(candidates)

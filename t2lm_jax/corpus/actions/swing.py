@@ -29,21 +29,22 @@ further about the spine, so the shoulders turn more than the hips (the "X-factor
 
 The hands peak at 7.5-14 m/s (the grip of a club or bat moves that fast). `count` 2 goes back to the address /
 ready position / stance after the first swing and swings again. Poses are keyed (trunk, legs, head; the hands'
-positions solved per key by the batched inverse kinematics of the push family, `solve_arms`) and joined by
-monotone cubic curves (continuous velocity, no overshoot).
+positions solved per key by the batched inverse kinematics `poses.solve_arms`) and joined by monotone cubic
+curves (`poses.monotone_curve`: continuous velocity, no overshoot).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from t2lm_jax.corpus.actions.push import solve_arms
 from t2lm_jax.corpus.body import (
     FPS, HEAD, L_SHOULDER, L_WRIST, R_SHOULDER, ActionSample, Body, PoseTrack, body_frame_joints,
 )
 from t2lm_jax.corpus.gait import Plan, Stance, Swing, build, scale
 from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, pick
-from t2lm_jax.corpus.poses import DEG, MAX_FRAMES, apply_arm, checked_length, rest_arm, rest_joints
+from t2lm_jax.corpus.poses import (
+    DEG, MAX_FRAMES, apply_arm, checked_length, monotone_curve, rest_arm, rest_joints, solve_arms,
+)
 
 FAMILY = "swing"
 SPORTS = ("golf", "tennis", "baseball")
@@ -94,35 +95,6 @@ TWIST_GAIN = 0.85  # share of the pelvis turn the hips take (the rest turns the 
 IK_ITERATIONS = 20
 MAX_REACH = 0.985     # a wrist target at most this many arm lengths from its shoulder
 NECK_TURN = 75 * DEG  # the head turns at most this far on the shoulders
-
-
-def _curve(times, values) -> callable:
-    """A function frames [T] -> values [T, D] through (times [K], values [K, D]): per coordinate a monotone
-    cubic Hermite curve (Fritsch-Carlson slopes, zero speed at the first and last key and where a coordinate
-    turns back), held outside the keys."""
-    times = np.asarray(times, np.float64)
-    values = np.asarray(values, np.float64)
-    steps = np.diff(times)
-    secant = np.diff(values, axis=0) / steps[:, None]
-    slopes = np.zeros_like(values)
-    for k in range(1, len(times) - 1):
-        d1, d2 = secant[k - 1], secant[k]
-        w1, w2 = 2 * steps[k] + steps[k - 1], steps[k] + 2 * steps[k - 1]
-        same = d1 * d2 > 0
-        safe1, safe2 = np.where(same, d1, 1.0), np.where(same, d2, 1.0)
-        slopes[k] = np.where(same, (w1 + w2) / (w1 / safe1 + w2 / safe2), 0.0)
-
-    def at(t):
-        t = np.clip(np.asarray(t, np.float64), times[0], times[-1])
-        k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
-        h = steps[k]
-        tau = ((t - times[k]) / h)[:, None]
-        h00, h10 = 2 * tau ** 3 - 3 * tau ** 2 + 1, tau ** 3 - 2 * tau ** 2 + tau
-        h01, h11 = -2 * tau ** 3 + 3 * tau ** 2, tau ** 3 - tau ** 2
-        return (h00 * values[k] + h10 * h[:, None] * slopes[k] + h01 * values[k + 1]
-                + h11 * h[:, None] * slopes[k + 1])
-
-    return at
 
 
 def _posture_angles(posture: dict) -> np.ndarray:
@@ -324,7 +296,7 @@ def generate(rng: np.random.Generator, body: Body) -> ActionSample:
         right_keys.append(right)
     t = np.arange(num_frames, dtype=np.float64)
     times = np.concatenate([[0.0], times])  # standing from the first frame
-    posture = _curve(times, [posture_keys[0]] + posture_keys)(t)
+    posture = monotone_curve(times, [posture_keys[0]] + posture_keys)(t)
     value = {k: posture[:, i] for i, k in enumerate(POSTURE)}
 
     # Legs: both feet flat where they stand, the pelvis tipped, turned and shifted over them.
@@ -345,8 +317,8 @@ def generate(rng: np.random.Generator, body: Body) -> ActionSample:
     track.spine_side(value["side"])
     track.neck_twist(np.clip(value["neck_twist"], -NECK_TURN, NECK_TURN))
     track.neck_flex(value["neck_flex"])
-    apply_arm(track, "left", _curve(times, [left_keys[0]] + left_keys)(t))
-    apply_arm(track, "right", _curve(times, [right_keys[0]] + right_keys)(t))
+    apply_arm(track, "left", monotone_curve(times, [left_keys[0]] + left_keys)(t))
+    apply_arm(track, "right", monotone_curve(times, [right_keys[0]] + right_keys)(t))
     contact_name = {"golf": "impact", "tennis": "contact", "baseball": "contact"}[sport]
     contact = [int(round(time)) for (name, _), time in zip(order, times[1:]) if name == contact_name]
     return ActionSample(FAMILY, {"sport": sport, "count": count, "_contact": contact}, track)

@@ -30,7 +30,9 @@ import numpy as np
 
 from t2lm_jax.corpus.body import ActionSample, Body, PoseTrack
 from t2lm_jax.corpus.phrasing import Phrasings, checked_side, choice, count_param, count_times, limb, pick, with_limb
-from t2lm_jax.corpus.poses import DEG, OTHER, SIGN, apply_arm, checked_length, fit_length, frames, keys, rest_arm
+from t2lm_jax.corpus.poses import (
+    DEG, OTHER, SIGN, apply_arm, checked_length, fit_length, frames, keys, monotone_curve, rest_arm,
+)
 
 FAMILY = "throw"
 HANDS = ("left", "right")
@@ -73,29 +75,12 @@ RELEASE_AT = {"overarm": 0.3, "underarm": 0.45}
 DROP_AT = 0.4  # share of the recovery where the relaxed arm is halfway down
 
 
-def _through(num_frames: int, times, poses) -> tuple[np.ndarray, np.ndarray]:
-    """A stroke through poses [K, D] at frames `times` [K] (increasing): per coordinate a monotone cubic
-    Hermite curve (Fritsch-Carlson slopes; zero speed at the first and last pose, and at an inner pose where
-    that coordinate turns back), so that nothing overshoots and the coordinates still moving at an inner pose
-    keep their speed through it. Returns (the frames inside the stroke [N], their poses [N, D])."""
-    times = np.asarray(times, np.float64)
-    poses = np.asarray(poses, np.float64)
-    steps = np.diff(times)
-    secant = np.diff(poses, axis=0) / steps[:, None]
-    slopes = np.zeros_like(poses)
-    for k in range(1, len(times) - 1):
-        d1, d2 = secant[k - 1], secant[k]
-        w1, w2 = 2 * steps[k] + steps[k - 1], steps[k] + 2 * steps[k - 1]
-        same = d1 * d2 > 0
-        safe1, safe2 = np.where(same, d1, 1.0), np.where(same, d2, 1.0)
-        slopes[k] = np.where(same, (w1 + w2) / (w1 / safe1 + w2 / safe2), 0.0)
+def _through(times, poses) -> tuple[np.ndarray, np.ndarray]:
+    """A stroke through poses [K, D] at frames `times` [K] (increasing), per coordinate a monotone cubic curve
+    (`poses.monotone_curve`: nothing overshoots, and the coordinates still moving at an inner pose keep their
+    speed through it). Returns (the frames inside the stroke [N], their poses [N, D])."""
     inside = np.arange(int(np.ceil(times[0])), int(np.floor(times[-1])) + 1)
-    k = np.clip(np.searchsorted(times, inside, side="right") - 1, 0, len(times) - 2)
-    h = steps[k][:, None]
-    tau = (inside - times[k])[:, None] / h
-    h00, h10 = 2 * tau ** 3 - 3 * tau ** 2 + 1, tau ** 3 - 2 * tau ** 2 + tau
-    h01, h11 = -2 * tau ** 3 + 3 * tau ** 2, tau ** 3 - tau ** 2
-    return inside, h00 * poses[k] + h10 * h * slopes[k] + h01 * poses[k + 1] + h11 * h * slopes[k + 1]
+    return inside, monotone_curve(times, poses)(inside)
 
 
 def _arm_poses(rng: np.random.Generator, style: str) -> dict:
@@ -191,7 +176,7 @@ def generate(rng: np.random.Generator, body: Body) -> ActionSample:
     # Wind-up, settling and recovery through keys; each whip one stroke through the release.
     pose = keys(num_frames, arm_keys)
     for whip_start, release, whip_end in whips:
-        inside, stroke = _through(num_frames, [whip_start, release, whip_end],
+        inside, stroke = _through([whip_start, release, whip_end],
                                   [poses["cocked"], poses["release"], poses["follow"]])
         pose[inside] = stroke
         releases.append(int(round(release)))

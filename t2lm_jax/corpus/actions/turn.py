@@ -10,8 +10,10 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from t2lm_jax.corpus.body import SIDES, ActionSample, Body
-from t2lm_jax.corpus.gait import MAX_FRAMES, MIN_FRAMES, SIGN, Plan, Stance, Swing, build, ease, scale, trunk
-from t2lm_jax.corpus.phrasing import CLOCKWISE, Phrasings, checked_side, choice, shuffled, turn_nouns, turn_phrases
+from t2lm_jax.corpus.gait import MAX_FRAMES, MIN_FRAMES, SIGN, Plan, Swing, build, ease, scale, trunk, turning_stances
+from t2lm_jax.corpus.phrasing import (
+    CLOCKWISE, GERUND_WORDS, Phrasings, checked_side, choice, shuffled, turn_nouns, turn_phrases,
+)
 
 FAMILY = "turn"
 # Lemmas of which every caption of the family contains at least one.
@@ -44,28 +46,8 @@ def generate(rng: np.random.Generator, body: Body) -> ActionSample:
     heading = sign * np.deg2rad(angle) * ease(progress)
     half_width = 0.085 * body_scale
     ankle_back = 0.03 * body_scale
-    lead, trail = side, ("right" if side == "left" else "left")
-
-    def place(psi, foot):
-        left = SIGN[foot] * half_width
-        return left * np.cos(psi) - ankle_back * np.sin(psi), -left * np.sin(psi) - ankle_back * np.cos(psi)
-
-    stances = {}
-    for foot in SIDES:
-        x, z = place(0.0, foot)
-        stances[foot] = [Stance(0, 0, x, z, SIGN[foot] * 0.06)]
-    for k in range(num_steps):
-        foot = lead if k % 2 == 0 else trail
-        land_k = int(round(landings[k]))
-        previous = stances[foot][-1]
-        previous.off = int(round(landings[k] - swing_frames))
-        previous.push_frames, previous.push_pitch = 2, 0.25
-        target = heading[min(int(round(landings[k] + step_frames)), num_frames - 1)] if k < num_steps - 2 else heading[-1]
-        x, z = place(target, foot)
-        stances[foot].append(Stance(land_k, 0, x, z, target + SIGN[foot] * 0.06, land_frames=1, land_pitch=0.1,
-                                    knee=lambda f: np.full(np.shape(f), 0.12)))
-    for foot in SIDES:
-        stances[foot][-1].off = num_frames - 1
+    stances = turning_stances(heading, landings, swing_frames, step_frames, side, half_width, ankle_back,
+                              push_pitch=0.25, land_pitch=0.1, step_knee=lambda f: np.full(np.shape(f), 0.12))
     # the pelvis leans toward the supporting foot
     support = np.zeros(num_frames)
     for index, foot in enumerate(SIDES):
@@ -110,10 +92,6 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
         sentences += [f"spins all the way around to the {side}/NOUN", f"spins around once {CLOCKWISE[side]}"]
         phrases.append(f"a full spin {CLOCKWISE[side]}")
     return Phrasings(sentences, phrases)
-
-
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
 
 
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:

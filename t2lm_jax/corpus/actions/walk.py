@@ -14,7 +14,8 @@ from t2lm_jax.corpus.gait import (
 )
 from t2lm_jax.corpus.phrasing import (
     CLOCKWISE, DIRECTION, END_STOP, SPEED_ADJ, SPEED_ADV, SPEED_FRONT, SPEED_PRE, START_STANDING, Phrasings,
-    checked_side, choice, count_param, number, pick, shuffled, turn_nouns, turn_phrases,
+    checked_side, choice, count_param, number, pick, short, short_turns, shuffled, turn_nouns, turn_phrases,
+    turning_gerunds,
 )
 
 FAMILY = "walk"
@@ -203,29 +204,13 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
     return Phrasings(sentences, phrases)
 
 
+# The walking verbs of `_WALK_VERBS` and their participles.
+_PARTICIPLES = {"walks": "walking", "strolls": "strolling", "ambles": "ambling", "marches": "marching",
+                "strides": "striding", "hurries": "hurrying", "backs": "backing", "steps/VERB": "stepping",
+                "moves": "moving"}
 # The walking verb phrases of `_WALK_VERBS` as participles ({way}: a direction word, {adv}/{pre}: speed adverbs).
-_WALK_GERUNDS = {
-    ("forward", "slow"): ["{pre} walking {way}", "walking {way} {adv}", "strolling {way}", "strolling {way} {adv}",
-                          "ambling {way}", "slowly ambling {way}"],
-    ("forward", "normal"): ["walking {way}", "walking {way} {adv}", "{pre} walking {way}", "marching {way}",
-                            "marching {way} {adv}"],
-    ("forward", "fast"): ["{pre} walking {way}", "walking {way} {adv}", "striding {way} {adv}", "hurrying {way}",
-                          "marching {way} briskly", "quickly striding {way}"],
-    ("backward", "slow"): ["{pre} walking {way}", "walking {way} {adv}", "slowly backing up", "backing away slowly",
-                           "slowly stepping {way}", "moving {way} {adv}"],
-    ("backward", "normal"): ["walking {way}", "walking {way} {adv}", "backing up", "backing away", "stepping {way}",
-                             "moving {way}"],
-    ("backward", "fast"): ["{pre} walking {way}", "walking {way} {adv}", "backing up quickly", "hurrying {way}",
-                           "quickly stepping {way}", "moving {way} {adv}"],
-}
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
-def _short(texts, limit: int = GERUND_WORDS) -> list[str]:
-    """The distinct texts of at most `limit` words, in order (word counts are the same for either side, so
-    the gerunds of mirrored params stay in step)."""
-    return list(dict.fromkeys(" ".join(t.split()) for t in texts if len(t.split()) <= limit))
+_WALK_GERUNDS = {key: [" ".join(_PARTICIPLES.get(word, word) for word in verb.split()) for verb in verbs]
+                 for key, verbs in _WALK_VERBS.items()}
 
 
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
@@ -245,7 +230,7 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
                 for t in _WALK_GERUNDS[direction, speed]]
 
     if path == "straight":
-        return _short(walking() + [f"walking straight {way()} {pick(r, short_adv)}",
+        return short(walking() + [f"walking straight {way()} {pick(r, short_adv)}",
                                    f"walking {way()} {pick(r, short_adv)} in a straight/ADJ line"])
     side = checked_side(p.get("turn_side"))
     deg = count_param(p, "turn_deg", 0, 1080)
@@ -255,7 +240,7 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     if path == "circle":
         shape = "a full circle" if deg >= 340 else "a circle"
         clock = CLOCKWISE[side]
-        return _short([f"walking{back} {adv()} in {shape} {clock}",
+        return short([f"walking{back} {adv()} in {shape} {clock}",
                        f"walking{back} {adv()} in a circle to the {side}/NOUN",
                        f"{pre()} walking{back} in a circle to the {side}/NOUN",
                        f"{pre()} walking{back} around in a circle {clock}",
@@ -264,17 +249,10 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
                        f"moving{back} {adv()} in a circle {clock}"]
                       + ([f"{pre()} backing up in a circle to the {side}/NOUN",
                           f"backing up {adv()} in a circle {clock}"] if direction == "backward" else []))
-    # short turn phrases (word counts are the same for either side, so mirrored params stay in step)
-    turns = [t for t in shuffled(r, turn_phrases(side, deg, r)) if len(t.split()) <= 4 and "turning" not in t]
-    nouns = [n for n in shuffled(r, turn_nouns(side, deg, r)) if len(n.split()) <= 6]
+    turns, nouns = short_turns(side, deg, r)
     gaits = shuffled(r, walking(short_adv))
     frames = ("{g} and turning {t}", "{g}, turning {t}", "{g} and then turning {t}")
-    candidates = []
-    for k, gait in enumerate(gaits):
-        candidates += [frame.format(g=gait, t=turns[(k * len(frames) + f) % len(turns)])
-                       for f, frame in enumerate(frames)]
-        candidates += [f"{gait} and making {n}" for n in nouns[k:k + 1]]
-    return _short(candidates)
+    return short(turning_gerunds(gaits, frames, turns, nouns))
 
 
 def caption_frames(params: dict) -> tuple[list, list]:

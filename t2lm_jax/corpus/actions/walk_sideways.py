@@ -12,7 +12,7 @@ from t2lm_jax.corpus.body import FPS, SIDES, ActionSample, Body
 from t2lm_jax.corpus.gait import MAX_FRAMES, lateral, scale
 from t2lm_jax.corpus.phrasing import (
     END_STOP, SPEED_ADJ, SPEED_ADV, SPEED_FRONT, SPEED_PRE, START_STANDING, Phrasings, checked_side, choice,
-    count_param, number, pick,
+    count_param, number, pick, short,
 )
 
 FAMILY = "walk_sideways"
@@ -82,10 +82,6 @@ def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
     return Phrasings(sentences, phrases)
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a walk_sideways motion with params `p`, for compositions ("walking sideways to
     the left", "shuffling to the right")."""
@@ -105,7 +101,7 @@ def gerunds(p: dict, r: np.random.Generator) -> list[str]:
                   f"moving sideways {side}ward {adv()}"]
     if 2 <= steps <= 14:
         candidates.append(f"taking {number(steps, r)} {pick(r, SPEED_ADJ[speed])} sideways/ADJ steps/NOUN {to_side()}")
-    return list(dict.fromkeys(" ".join(c.split()) for c in candidates if len(c.split()) <= GERUND_WORDS))
+    return short(candidates)
 
 
 def caption_frames(params: dict) -> tuple[list, list]:

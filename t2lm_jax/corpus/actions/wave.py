@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from t2lm_jax.corpus.body import FPS, ActionSample, Body, PoseTrack
-from t2lm_jax.corpus.phrasing import Phrasings, choice, count_noun, count_param, count_times, limb, with_limb
+from t2lm_jax.corpus.phrasing import (
+    Phrasings, choice, count_noun, count_param, count_times, fitting, limb, with_limb,
+)
 from t2lm_jax.corpus.poses import DEG, SIGN, apply_arm, checked_length, frames, plateau, rest_arm
 
 FAMILY = "wave"
@@ -61,25 +63,20 @@ def generate(rng: np.random.Generator, body: Body) -> ActionSample:
 
 # --- captions --------------------------------------------------------------------------------------
 
-def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
-    """Candidate caption templates true of a wave motion with params `p`."""
+def _words(p: dict, r: np.random.Generator) -> tuple:
+    """The params of a wave and the phrases its captions and gerunds draw from `r` (each call draws anew):
+    (hand, count, times(), hand(), arm(), with_hand(), waves())."""
     hand = choice(p, "hand", ("left", "right", "both"))
     count = count_param(p, "count", 1, 20)
+    return (hand, count, lambda: count_times(count, r), lambda: limb(hand, r, "hand", "hands"),
+            lambda: limb(hand, r, "arm", "arms"), lambda: with_limb(hand, r, "hand", "hands"),
+            lambda: count_noun(count, "wave", "waves", "", r))
 
-    def times():
-        return count_times(count, r)
 
-    def hand_():
-        return limb(hand, r, "hand", "hands")
-
-    def arm_():
-        return limb(hand, r, "arm", "arms")
-
-    def with_hand():
-        return with_limb(hand, r, "hand", "hands")
-
+def phrasings(p: dict, r: np.random.Generator) -> Phrasings:
+    """Candidate caption templates true of a wave motion with params `p`."""
+    hand, count, times, hand_, arm_, with_hand, waves = _words(p, r)
     it = "them" if hand == "both" else "it"
-    waves = lambda: count_noun(count, "wave", "waves", "", r)  # noqa: E731
     sentences = [f"waves {with_hand()} {times()}", f"waves {hand_()} {times()}", f"raises {arm_()} and waves {times()}",
                  f"waves {times()} {with_hand()}", f"waves hello {with_hand()} {times()}",
                  f"waves goodbye {with_hand()}, {times()}", f"waves at someone {with_hand()} {times()}",
@@ -96,43 +93,13 @@ def parts(params: dict) -> frozenset:
     return frozenset({"left_arm", "right_arm"}) if hand == "both" else frozenset({f"{hand}_arm"})
 
 
-# Gerunds stay short: a composition joins two actions in one caption of at most MAX_CAPTION_WORDS words.
-GERUND_WORDS = 8
-
-
-def _fitting(templates, tries: int = 8) -> list[str]:
-    """One text of at most GERUND_WORDS words from each template (a function drawing a text: it draws again,
-    up to `tries` times, while the text is longer), without repeats. Word counts are the same for either side,
-    so the draws of mirrored params stay in step."""
-    texts = []
-    for template in templates:
-        for _ in range(tries):
-            text = " ".join(template().split())
-            if len(text.split()) <= GERUND_WORDS:
-                texts.append(text)
-                break
-    return list(dict.fromkeys(texts))
-
-
 def gerunds(p: dict, r: np.random.Generator) -> list[str]:
     """Participle phrases of a wave with params `p`, for compositions ("waving {poss} right hand twice",
     "waving three times with the left hand")."""
-    hand = choice(p, "hand", ("left", "right", "both"))
-    count = count_param(p, "count", 1, 20)
-
-    def times():
-        return count_times(count, r)
-
-    def hand_():
-        return limb(hand, r, "hand", "hands")
-
-    def with_hand():
-        return with_limb(hand, r, "hand", "hands")
-
-    waves = lambda: count_noun(count, "wave", "waves", "", r)  # noqa: E731
-    return _fitting([lambda: f"waving {hand_()} {times()}", lambda: f"waving {times()} {with_hand()}",
-                     lambda: f"waving {with_hand()} {times()}", lambda: f"waving hello {with_hand()} {times()}",
-                     lambda: f"waving {hand_()} back and forth {times()}",
-                     lambda: f"raising {limb(hand, r, 'arm', 'arms')} and waving {times()}",
-                     lambda: f"giving {waves()} {with_hand()}", lambda: f"waving goodbye {times()} {with_hand()}",
-                     lambda: f"waving {hand_()} from side/NOUN to side/NOUN {times()}"])
+    _, _, times, hand_, arm_, with_hand, waves = _words(p, r)
+    return fitting([lambda: f"waving {hand_()} {times()}", lambda: f"waving {times()} {with_hand()}",
+                    lambda: f"waving {with_hand()} {times()}", lambda: f"waving hello {with_hand()} {times()}",
+                    lambda: f"waving {hand_()} back and forth {times()}",
+                    lambda: f"raising {arm_()} and waving {times()}",
+                    lambda: f"giving {waves()} {with_hand()}", lambda: f"waving goodbye {times()} {with_hand()}",
+                    lambda: f"waving {hand_()} from side/NOUN to side/NOUN {times()}"])

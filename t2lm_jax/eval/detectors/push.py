@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from t2lm_jax.eval.detection import FEET_PLANTED, IN_PLACE_MAX_MOVE, Detection, absent, feet_planted, rounded
+from t2lm_jax.eval.detection import Detection, absent, in_place, rounded
 from t2lm_jax.eval.kinematics import FPS, SIDES, WRIST, Kinematics, find_peaks, runs
 
 FAMILY = "push"
@@ -39,19 +39,10 @@ MIN_STROKE_FRAMES = 6           # the moving part of a stroke lasts at least thi
 MAX_WRIST_SPEED = 2.2           # the wrists move at most this fast in a stroke (m/s)
 
 
-def wrist_in_trunk(kin: Kinematics, side: str) -> np.ndarray:
-    """[T, 3] wrist minus shoulder (outward, up, ahead) with up and ahead along the trunk (the body frame pitched
-    with the pelvis-to-neck line), so that the trunk leaning into a push does not read as the hands moving."""
-    vector = kin.wrist_from_shoulder(side)
-    pitch = np.radians(kin.trunk()[0])
-    c, s = np.cos(pitch), np.sin(pitch)
-    return np.stack([vector[:, 0], c * vector[:, 1] + s * vector[:, 2], -s * vector[:, 1] + c * vector[:, 2]], -1)
-
-
 def strokes(kin: Kinematics) -> tuple[list[tuple[int, int, str]], dict]:
     """(start, end, "out" / "in") of every two-handed stroke at chest height, in time order, and the
     measurements behind them."""
-    hands = {side: wrist_in_trunk(kin, side) for side in SIDES}
+    hands = {side: kin.wrist_in_trunk(side) for side in SIDES}
     elbows = {side: kin.elbow_flexion(side) for side in SIDES}
     speed = {side: np.concatenate([[0.0], np.linalg.norm(np.diff(kin.body[:, WRIST[side]], axis=0), axis=-1) * FPS])
              for side in SIDES}
@@ -121,9 +112,7 @@ def detect_action(kin: Kinematics) -> Detection:
 
 def detect(kin: Kinematics) -> Detection:
     found, m = strokes(kin)
-    m["max_foot_height_m"] = rounded(feet_planted(kin), 3)
-    m["moved_m"] = rounded(kin.travel()["net"], 2)
-    if not found or m["max_foot_height_m"] > FEET_PLANTED or m["moved_m"] > IN_PLACE_MAX_MOVE:
+    if not in_place(kin, m) or not found:
         return absent(FAMILY, f"no push or pull standing in place: {len(found)} stroke(s), feet up to "
                       f"{m['max_foot_height_m']} m, pelvis moved {m['moved_m']} m", m)
     return _result(found, m)

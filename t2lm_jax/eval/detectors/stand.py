@@ -87,52 +87,44 @@ def detect_action(kin: Kinematics) -> Detection:
     checks of `detect` alone (the pelvis stays put at about standing height, both feet stay planted, heels
     down, knees nearly straight, no fast ankle: no step), whatever the arms, the head and the trunk do. The
     posture is read as in `detect`."""
-    m = _legs(kin)
-    failed = [f"{name} {m[name]} > {limit}" for name, limit in _ACTION_CHECKS if m[name] > limit]
+    return _standing_still(kin, _legs(kin), _ACTION_CHECKS, "legs not standing still", "legs stand still")
+
+
+def _standing_still(kin: Kinematics, m: dict, checks, failing: str, standing: str) -> Detection:
+    """Standing still if no measurement of `m` exceeds its limit in `checks`, with the posture (relaxed, or
+    the weight shifted over one foot and back); `failing` / `standing` begin the summary."""
+    failed = [f"{name} {m[name]} > {limit}" for name, limit in checks if m[name] > limit]
     if failed:
-        return absent(FAMILY, "legs not standing still: " + ", ".join(failed), m)
+        return absent(FAMILY, f"{failing}: " + ", ".join(failed), m)
     offset = weight_offset(kin)
     shifted = hysteresis(np.abs(offset), WEIGHT_SHIFT_M, 0.7 * WEIGHT_SHIFT_M)
     m.update({"max_weight_offset_m": rounded(np.abs(offset).max(), 3), "weight_shifts": len(runs(shifted))})
     posture = "weight_shift" if m["weight_shifts"] else "relaxed"
     words = (f"shifting the weight {m['weight_shifts']} time(s), the pelvis up to {m['max_weight_offset_m']} m over "
              f"one foot" if m["weight_shifts"] else f"relaxed, pelvis within {m['pelvis_moved_m']} m")
-    return Detection(FAMILY, True, {"posture": posture}, m, f"legs stand still ({words}), both feet planted")
+    return Detection(FAMILY, True, {"posture": posture}, m, f"{standing} ({words}), both feet planted")
+
+
+# The checks of `detect`: the legs and pelvis (`_ACTION_CHECKS`), the trunk, the arms and the head (the ankles'
+# speed after the wrists').
+_CHECKS = (_ACTION_CHECKS[:-1]
+           + (("max_trunk_pitch_deg", STAND_MAX_PITCH_DEG), ("max_trunk_lean_deg", STAND_MAX_LEAN_DEG),
+              ("max_arm_elevation_deg", STAND_ARM_DEG), ("max_wrist_speed_mps", STAND_WRIST_SPEED),
+              _ACTION_CHECKS[-1], ("max_head_turn_deg", STAND_HEAD_TURN_DEG),
+              ("max_head_turn_speed_dps", STAND_HEAD_TURN_SPEED), ("head_pitch_range_deg", STAND_HEAD_PITCH_DEG)))
 
 
 def detect(kin: Kinematics) -> Detection:
-    pelvis_xz = kin.joints[:, PELVIS, [0, 2]]
-    moved = float(np.linalg.norm(pelvis_xz - pelvis_xz.mean(axis=0), axis=-1).max())
-    feet_moved = max(horizontal_travel(kin, ANKLE[side]) for side in SIDES)
     pitch, lean = kin.trunk()
-    knee = max(float(kin.knee_flexion(side).max()) for side in SIDES)
     head = head_angles(kin)
-    m = {"pelvis_moved_m": rounded(moved, 3), "pelvis_height_range_m": rounded(np.ptp(kin.pelvis_height), 3),
-         "max_pelvis_drop_m": rounded((kin.standing_height - kin.pelvis_height).max(), 3),
-         "feet_moved_m": rounded(feet_moved, 3), "max_foot_height_m": rounded(kin.foot_height.max(), 3),
-         "max_heel_rise_m": rounded(heel_rise(kin).max(), 3), "max_knee_deg": rounded(knee, 1),
-         "max_trunk_pitch_deg": rounded(np.abs(pitch).max(), 1), "max_trunk_lean_deg": rounded(np.abs(lean).max(), 1),
-         "max_arm_elevation_deg": rounded(max(kin.arm_elevation(s).max() for s in SIDES), 1),
-         "max_wrist_speed_mps": rounded(max(_peak_speed(kin.joints[:, WRIST[s]]) for s in SIDES), 2),
-         "max_ankle_speed_mps": rounded(max(_peak_speed(kin.joints[:, ANKLE[s]]) for s in SIDES), 2),
-         "max_head_turn_deg": rounded(np.abs(head["yaw"]).max(), 1),
-         "max_head_turn_speed_dps": rounded(np.abs(np.diff(head["yaw"])).max(initial=0.0) * FPS, 1),
-         "head_pitch_range_deg": rounded(np.ptp(head["pitch"]), 1)}
-    checks = [("pelvis_moved_m", STAND_MAX_MOVE_M), ("pelvis_height_range_m", STAND_MAX_HEIGHT_RANGE_M),
-              ("max_pelvis_drop_m", STAND_MAX_DROP_M), ("feet_moved_m", STAND_FOOT_MOVE_M),
-              ("max_foot_height_m", STAND_FEET_DOWN_M), ("max_heel_rise_m", STAND_HEEL_UP_M),
-              ("max_knee_deg", STAND_MAX_KNEE_DEG), ("max_trunk_pitch_deg", STAND_MAX_PITCH_DEG),
-              ("max_trunk_lean_deg", STAND_MAX_LEAN_DEG), ("max_arm_elevation_deg", STAND_ARM_DEG),
-              ("max_wrist_speed_mps", STAND_WRIST_SPEED), ("max_ankle_speed_mps", STAND_ANKLE_SPEED),
-              ("max_head_turn_deg", STAND_HEAD_TURN_DEG),
-              ("max_head_turn_speed_dps", STAND_HEAD_TURN_SPEED), ("head_pitch_range_deg", STAND_HEAD_PITCH_DEG)]
-    failed = [f"{name} {m[name]} > {limit}" for name, limit in checks if m[name] > limit]
-    if failed:
-        return absent(FAMILY, "not standing still: " + ", ".join(failed), m)
-    offset = weight_offset(kin)
-    shifted = hysteresis(np.abs(offset), WEIGHT_SHIFT_M, 0.7 * WEIGHT_SHIFT_M)
-    m.update({"max_weight_offset_m": rounded(np.abs(offset).max(), 3), "weight_shifts": len(runs(shifted))})
-    posture = "weight_shift" if m["weight_shifts"] else "relaxed"
-    words = (f"shifting the weight {m['weight_shifts']} time(s), the pelvis up to {m['max_weight_offset_m']} m over "
-             f"one foot" if m["weight_shifts"] else f"relaxed, pelvis within {m['pelvis_moved_m']} m")
-    return Detection(FAMILY, True, {"posture": posture}, m, f"stands still ({words}), both feet planted")
+    m = _legs(kin)
+    ankle_speed = m.pop("max_ankle_speed_mps")
+    m.update({"max_trunk_pitch_deg": rounded(np.abs(pitch).max(), 1),
+              "max_trunk_lean_deg": rounded(np.abs(lean).max(), 1),
+              "max_arm_elevation_deg": rounded(max(kin.arm_elevation(s).max() for s in SIDES), 1),
+              "max_wrist_speed_mps": rounded(max(_peak_speed(kin.joints[:, WRIST[s]]) for s in SIDES), 2),
+              "max_ankle_speed_mps": ankle_speed,
+              "max_head_turn_deg": rounded(np.abs(head["yaw"]).max(), 1),
+              "max_head_turn_speed_dps": rounded(np.abs(np.diff(head["yaw"])).max(initial=0.0) * FPS, 1),
+              "head_pitch_range_deg": rounded(np.ptp(head["pitch"]), 1)})
+    return _standing_still(kin, m, _CHECKS, "not standing still", "stands still")

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from t2lm_jax.eval.detection import FEET_PLANTED, IN_PLACE_MAX_MOVE, Detection, absent, feet_planted, rounded
+from t2lm_jax.eval.detection import Detection, absent, in_place, rounded
 from t2lm_jax.eval.kinematics import (
     FPS, L_HIP, L_SHOULDER, L_WRIST, R_HIP, R_SHOULDER, R_WRIST, Kinematics, find_peaks,
 )
@@ -49,13 +49,12 @@ def detect(kin: Kinematics) -> Detection:
     hands = np.linalg.norm(kin.joints[:, L_WRIST] - kin.joints[:, R_WRIST], axis=-1)
     low = np.minimum(kin.body[:, L_WRIST, 1], kin.body[:, R_WRIST, 1]) / kin.standing_height
     m = {"max_turn_speed_dps": rounded(np.abs(turning).max(), 1), "hip_range_deg": rounded(np.ptp(hips), 1),
-         "twist_range_deg": rounded(np.ptp(twist), 1), "facing_change_deg": rounded(kin.facing_change(), 1),
-         "max_foot_height_m": rounded(feet_planted(kin), 3), "moved_m": rounded(kin.travel()["net"], 2)}
+         "twist_range_deg": rounded(np.ptp(twist), 1), "facing_change_deg": rounded(kin.facing_change(), 1)}
+    standing_in_place = in_place(kin, m)
     peaks = [int(t) for t in find_peaks(np.abs(turning), 0.5 * SWING_TURN_SPEED, int(SWING_GAP_S * FPS))
              if abs(turning[t]) >= SWING_TURN_SPEED]
     if (not peaks or m["hip_range_deg"] < HIP_RANGE_DEG or m["twist_range_deg"] < TWIST_RANGE_DEG
-            or abs(m["facing_change_deg"]) > RETURN_MAX_DEG or m["max_foot_height_m"] > FEET_PLANTED
-            or m["moved_m"] > IN_PLACE_MAX_MOVE):
+            or abs(m["facing_change_deg"]) > RETURN_MAX_DEG or not standing_in_place):
         return absent(FAMILY, f"no swing: shoulders turning up to {m['max_turn_speed_dps']} deg/s, hips over "
                       f"{m['hip_range_deg']} deg, shoulders against hips over {m['twist_range_deg']} deg, facing "
                       f"changed {m['facing_change_deg']} deg, feet up to {m['max_foot_height_m']} m, pelvis moved "

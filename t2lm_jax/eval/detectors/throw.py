@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from t2lm_jax.eval.detection import FEET_PLANTED, IN_PLACE_MAX_MOVE, Detection, absent, feet_planted, rounded
+from t2lm_jax.eval.detection import Detection, absent, in_place, rounded
 from t2lm_jax.eval.kinematics import FPS, OTHER, SIDES, Kinematics, find_peaks
 
 FAMILY = "throw"
@@ -43,22 +43,13 @@ OVERARM_HEIGHT = -0.12          # wrist height relative to the shoulder at the f
 THROW_GAP_S = 0.6               # two throws of one hand are at least this far apart (s)
 
 
-def wrist_in_trunk(kin: Kinematics, side: str) -> np.ndarray:
-    """[T, 3] wrist minus shoulder (outward, up, ahead) with up and ahead along the trunk: the body frame
-    pitched with the pelvis-to-neck line, so that a throw made sitting down or leaning reads the same."""
-    vector = kin.wrist_from_shoulder(side)
-    pitch = np.radians(kin.trunk()[0])
-    c, s = np.cos(pitch), np.sin(pitch)
-    return np.stack([vector[:, 0], c * vector[:, 1] + s * vector[:, 2], -s * vector[:, 1] + c * vector[:, 2]], -1)
-
-
 def throws(kin: Kinematics) -> tuple[list[tuple[int, str, str]], dict]:
     """(frame, hand, style) of every throw, in time order, and the measurements behind them."""
     m: dict = {}
     found = []
     for side in SIDES:
-        vector = wrist_in_trunk(kin, side)
-        other = wrist_in_trunk(kin, OTHER[side])
+        vector = kin.wrist_in_trunk(side)
+        other = kin.wrist_in_trunk(OTHER[side])
         forward = np.concatenate([[0.0], np.diff(vector[:, 2]) * FPS])
         other_forward = np.concatenate([[0.0], np.diff(other[:, 2]) * FPS])
         extension = np.linalg.norm(vector, axis=-1) / max(kin.arm, 1e-6)
@@ -105,9 +96,7 @@ def detect_action(kin: Kinematics) -> Detection:
 
 def detect(kin: Kinematics) -> Detection:
     found, m = throws(kin)
-    m["max_foot_height_m"] = rounded(feet_planted(kin), 3)
-    m["moved_m"] = rounded(kin.travel()["net"], 2)
-    if not found or m["max_foot_height_m"] > FEET_PLANTED or m["moved_m"] > IN_PLACE_MAX_MOVE:
+    if not in_place(kin, m) or not found:
         return absent(FAMILY, f"no throw standing in place: {len(found)} throw(s), feet up to "
                       f"{m['max_foot_height_m']} m, pelvis moved {m['moved_m']} m (forward wrist speed up to "
                       f"{m['left_max_forward_speed_mps']} / {m['right_max_forward_speed_mps']} m/s)", m)

@@ -15,7 +15,7 @@ from t2lm_jax.eval.detection import (
     absent,
     band,
     rounded,
-    stated_attributes,
+    stated_path_attributes,
     steps,
     turn_attributes,
 )
@@ -54,8 +54,4 @@ def detect(kin: Kinematics) -> Detection:
 
 def expected_from_params(params: dict) -> dict:
     """The judged attributes of a walk's params: the turn side and angle only for turning paths."""
-    out = stated_attributes(FAMILY, params)
-    if params.get("path") == "straight":
-        out.pop("turn_side", None)
-        out.pop("turn_deg", None)
-    return out
+    return stated_path_attributes(FAMILY, params)
