@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 HELDOUT = REPO / "experiments" / "text_following" / "heldout.json"
 PER_FAMILY = 3
 # The families whose detectors this file was written with (a new family brings its own
-# tests/test_family_<name>.py; its work in progress leaves these tests alone).
+# tests/test_family_<name>.py and is covered by tests/test_family_contract.py).
 FAMILIES = ("bow", "clap", "hop", "jump", "kick", "punch", "raise_arms", "run", "side_step", "sit", "squat",
             "stretch", "turn", "walk", "walk_sideways", "wave")
 # Detectors that may also fire on another family's motions (the same movement): raising both arms up is

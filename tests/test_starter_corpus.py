@@ -51,8 +51,8 @@ GRID = {
 }
 
 # The families of the module's corpus: a fixed list (those this file was written with), so that the corpus
-# does not grow, and these tests do not depend on the work in progress of new families, as families are
-# added (each new family brings its own tests/test_family_<name>.py).
+# does not grow as families are added (each new family brings its own tests/test_family_<name>.py and is
+# covered by tests/test_family_contract.py).
 FAMILIES = tuple(GRID)
 
 

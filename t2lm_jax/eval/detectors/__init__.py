@@ -7,7 +7,7 @@ does; required for upper-region families, used to judge compositions) and `expec
 (the judged attributes a corpus motion's params state; default `detection.stated_attributes`).
 
 `detector(name)` imports the module when it is first asked for; a spec whose detector module is missing
-(someone's family in progress) raises a T2LMError only then, so every other family keeps working:
+(a family whose detector is not written yet) raises a T2LMError only then, so every other family keeps working:
 `DETECTORS` (and so `families.detect_all` and `families.calibrate`) holds the families that have a module.
 `check_registry()` is the test that the specs and the detector modules hold the same names.
 """
