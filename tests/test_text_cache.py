@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 
 import numpy as np
 import pytest
@@ -96,8 +97,9 @@ def test_interrupted_write_leaves_no_partial_file(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(cache_module.np, "savez", broken_savez)
-    with pytest.raises(OSError, match="disk full"):
-        cache.embed(backbone, ["run"])
+    with pytest.warns(RuntimeWarning, match="cannot be written.*disk full.*read-only"):  # the run goes on
+        out = cache.embed(backbone, ["run"])
+    np.testing.assert_array_equal(out, backbone.embed(["run"]))
     assert _all_files(tmp_path) == before  # no shard, no temporary file
     monkeypatch.setattr(cache_module.np, "savez", real_savez)
     out = EmbeddingCache(tmp_path).embed(backbone, ["walk", "run"])
@@ -152,3 +154,94 @@ def test_cached_minilm_reads_from_disk(tmp_path):
     assert np.max(np.abs(first - encoder.embed(texts))) < 1e-6
     folder = EmbeddingCache(tmp_path).folder(encoder.name, encoder.weights_hash)
     assert folder.is_dir() and encoder.weights_hash[:16] in str(folder)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# the cache heals: a damaged file is one warning line naming it, the result is the clean one, the next run is quiet
+
+
+def _damage_file(path, how, backbone):
+    """Damages one file of a cache folder: random bytes, cut short, an array / description of the wrong shape,
+    or one of another backbone."""
+    data = path.read_bytes()
+    if how == "random bytes":
+        path.write_bytes(np.random.default_rng(len(data)).bytes(max(len(data), 64)))
+    elif how == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif how == "wrong shape" and path.suffix == ".npz":
+        with np.load(path) as stored:
+            keys = stored["keys"]
+        np.savez(path, keys=keys, embeddings=np.zeros((len(keys), backbone.dim + 1), np.float32))
+    elif how == "wrong shape":  # backbone.json: the right values in a list, not an object
+        path.write_text(json.dumps([backbone.name, backbone.weights_hash, backbone.dim]))
+    elif how == "wrong backbone" and path.suffix == ".npz":  # a shard of a 3-d backbone copied in
+        other = CountingBackbone(name="other", dim=3)
+        keys = np.array([text_key(other.name, other.weights_hash, "walk")], dtype="<U64")
+        np.savez(path, keys=keys, embeddings=other.embed(["walk"]))
+    elif how == "wrong backbone":
+        path.write_text(json.dumps({"name": "other", "weights_hash": "b" * 64, "dim": backbone.dim}))
+    else:
+        raise ValueError(how)
+
+
+DAMAGES = ["random bytes", "truncated", "wrong shape", "wrong backbone"]
+
+
+@pytest.mark.parametrize("target", ["shard", "backbone.json"])
+@pytest.mark.parametrize("how", DAMAGES)
+def test_a_damaged_cache_file_is_one_warning_line_and_heals(tmp_path, target, how):
+    from test_cache_healing import printed_warnings
+
+    backbone = CountingBackbone()
+    texts = ["walk", "run", "sit down"]
+    clean = EmbeddingCache(tmp_path).embed(backbone, texts)
+    folder = EmbeddingCache(tmp_path).folder(backbone.name, backbone.weights_hash)
+    path = next(folder.glob("shard-*.npz")) if target == "shard" else folder / "backbone.json"
+    _damage_file(path, how, backbone)
+    with printed_warnings() as lines:
+        again = EmbeddingCache(tmp_path).embed(backbone, texts)
+    np.testing.assert_array_equal(again, clean)
+    assert len(lines) == 1 and str(path) in lines[0] and "damaged" in lines[0], lines
+    calls = len(backbone.calls)
+    with printed_warnings() as lines:  # healed: a fresh cache reads everything from disk, silently
+        healed = EmbeddingCache(tmp_path).embed(backbone, texts)
+    assert lines == [] and len(backbone.calls) == calls
+    np.testing.assert_array_equal(healed, clean)
+    info = json.loads((folder / "backbone.json").read_text())
+    assert info == {"name": backbone.name, "weights_hash": backbone.weights_hash, "dim": backbone.dim}
+
+
+def test_every_file_damaged_is_still_one_warning_line(tmp_path):
+    from test_cache_healing import printed_warnings
+
+    backbone = CountingBackbone()
+    cache = EmbeddingCache(tmp_path)
+    clean = [cache.embed(backbone, [text]) for text in ("walk", "run", "jump", "sit", "wave")]  # 5 shards
+    folder = cache.folder(backbone.name, backbone.weights_hash)
+    files = sorted(p for p in folder.iterdir() if p.is_file())
+    assert len(files) == 6
+    for path in files:
+        _damage_file(path, "random bytes", backbone)
+    with printed_warnings() as lines:
+        again = [EmbeddingCache(tmp_path).embed(backbone, [text]) for text in ("walk", "run", "jump", "sit", "wave")]
+    np.testing.assert_array_equal(np.concatenate(again), np.concatenate(clean))
+    assert len(lines) == 1 and "6 damaged files" in lines[0] and str(folder) in lines[0], lines
+    with printed_warnings() as lines:
+        EmbeddingCache(tmp_path).embed(backbone, ["walk", "wave"])
+    assert lines == []
+
+
+def test_a_folder_that_cannot_be_written_is_used_read_only(tmp_path):
+    from test_cache_healing import printed_warnings
+
+    (tmp_path / "file").write_text("not a folder")
+    backbone = CountingBackbone()
+    cache = EmbeddingCache(tmp_path / "file" / "cache")  # no folder can be made below a file
+    with printed_warnings() as lines:
+        first = cache.embed(backbone, ["walk", "run"])
+        second = cache.embed(backbone, ["run", "jump"])
+    np.testing.assert_array_equal(first, backbone.embed(["walk", "run"]))
+    np.testing.assert_array_equal(second, backbone.embed(["run", "jump"]))
+    assert len(lines) == 1 and "cannot be written" in lines[0] and "read-only" in lines[0], lines
+    assert str(tmp_path / "file" / "cache") in lines[0]
+    assert backbone.calls[:2] == [["walk", "run"], ["jump"]]  # still reused within the process

@@ -15,15 +15,18 @@ What encodes and what embeds is passed in, so that this data step knows no model
   sources: what the encoder and the embedding were made from (JSON values), recorded in the set's meta.
 
 A stored set (`cached_code_set`) is reused only when its meta equals the meta of a fresh one: the sources, the
-split file and every caption's text included.
+split file and every caption's text included. A stored set that cannot be read (random bytes, a truncated
+file, arrays that do not fit together) is one warning line naming the file, and is computed and stored anew.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
 import json
 import logging
+import warnings
 from pathlib import Path
 from typing import Callable, Mapping, Optional, Protocol, Sequence
 
@@ -32,7 +35,7 @@ from tqdm.auto import tqdm
 
 from t2lm_jax.data.batching import mirror_permutation
 from t2lm_jax.data.humanml3d import HumanML3DDataset
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import atomic_write
 
 logger = logging.getLogger("t2lm_jax.data")
@@ -109,11 +112,58 @@ class CodeSet:
 
     @classmethod
     def load(cls, path: Path) -> "CodeSet":
-        with np.load(path, allow_pickle=False) as data:
-            tokens = (data["token_states"], data["token_mask"]) if "token_states" in data.files else (None, None)
-            return cls(data["codes"], data["lengths"], data["item_variant"], data["item_text"],
-                       [str(text) for text in data["texts"]], data["text_emb"], json.loads(str(data["meta"])),
-                       *tokens)
+        """The set `save` wrote to `path`; T2LMError "code set PATH cannot be read: ..." when the file is not such
+        a set (not an .npz of these arrays, cut short, arrays whose shapes or types do not fit together)."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                tokens = (data["token_states"], data["token_mask"]) if "token_states" in data.files else (None, None)
+                texts = data["texts"]
+                if texts.ndim != 1 or texts.dtype.kind != "U":
+                    raise ValueError(f"texts of shape {texts.shape} and dtype {texts.dtype}, expected text [T]")
+                code_set = cls(data["codes"], data["lengths"], data["item_variant"], data["item_text"],
+                               [str(text) for text in texts], data["text_emb"], json.loads(str(data["meta"])),
+                               *tokens)
+            problem = code_set._problem()
+        except Exception as error:  # noqa: BLE001 - zip, npy, key and JSON errors of a damaged file alike
+            problem = first_line(error, limit=None)
+        if problem is not None:
+            raise T2LMError(f"code set {path} cannot be read: {problem}")
+        return code_set
+
+    def _problem(self) -> str | None:
+        """What makes these arrays no code set (None when they are one): the shapes and types of the class doc."""
+        def integers(array, ndim):
+            return array.ndim == ndim and array.dtype.kind in "iu"
+
+        if not integers(self.codes, 3) or (self.codes.size and self.codes.min() < 0):
+            return f"codes of shape {self.codes.shape} and dtype {self.codes.dtype}, expected codes >= 0 [V, S, K]"
+        variants, steps = self.codes.shape[:2]
+        if not integers(self.lengths, 1) or len(self.lengths) != variants or not variants:
+            return f"lengths of shape {self.lengths.shape}, expected [{variants}] integers (V >= 1)"
+        if self.lengths.min() < 1 or self.lengths.max() > steps:
+            return f"lengths outside 1..{steps}"
+        if not integers(self.item_variant, 1) or not integers(self.item_text, 1) \
+                or self.item_variant.shape != self.item_text.shape or not len(self.item_variant):
+            return (f"items of shapes {self.item_variant.shape} and {self.item_text.shape}, expected two equal [N] "
+                    f"integer arrays (N >= 1)")
+        if self.item_variant.min() < 0 or self.item_variant.max() >= variants:
+            return f"item_variant outside 0..{variants - 1}"
+        if self.item_text.min() < 0 or self.item_text.max() >= len(self.texts):
+            return f"item_text outside 0..{len(self.texts) - 1}"
+        if self.text_emb.ndim != 2 or self.text_emb.dtype.kind != "f" or len(self.text_emb) != len(self.texts):
+            return f"text_emb of shape {self.text_emb.shape} and dtype {self.text_emb.dtype}, expected floats " \
+                   f"[{len(self.texts)}, text_dim]"
+        if not np.all(np.isfinite(self.text_emb)):
+            return "non-finite text_emb"
+        if not isinstance(self.meta, dict) or "frames_per_code" not in self.meta:
+            return "meta is not a code set's record"
+        if self.token_states is not None:
+            states, mask = self.token_states, self.token_mask
+            if states.ndim != 3 or states.dtype.kind != "f" or len(states) != len(self.texts) \
+                    or mask.dtype != bool or mask.shape != states.shape[:2]:
+                return f"token states of shape {states.shape} ({states.dtype}) and mask of shape {mask.shape} " \
+                       f"({mask.dtype}), expected floats [{len(self.texts)}, L, D] and bools [{len(self.texts)}, L]"
+        return None
 
 
 def _windows(length: int, offsets: Sequence[int], frames_per_code: int, max_frames: int):
@@ -216,11 +266,17 @@ def cached_code_set(path: Path, dataset: HumanML3DDataset, encoder: WindowEncode
     """The code set stored at `path` when it was made from the same sources; otherwise builds and stores it."""
     meta = code_set_meta(dataset, encoder.frames_per_code, offsets, mirror, max_frames, sources)
     if path.is_file():
-        stored = CodeSet.load(path)
-        if stored.meta == meta:
+        try:
+            stored = CodeSet.load(path)
+        except T2LMError as error:  # derived data: computed again, and the file replaced
+            warnings.warn_explicit(f"{error}; computing it again", RuntimeWarning, __name__,
+                                   inspect.currentframe().f_lineno)  # one line: the message names the file
+            stored = None
+        if stored is not None and stored.meta == meta:
             logger.info("reusing %s (%d windows, %d items)", path, len(stored.lengths), len(stored))
             return stored
-        logger.info("%s was made from other sources; recomputing it", path)
+        if stored is not None:
+            logger.info("%s was made from other sources; recomputing it", path)
     code_set = build_code_set(dataset, encoder, embed, sources, offsets, mirror, max_frames, progress, meta)
     path.parent.mkdir(parents=True, exist_ok=True)
     code_set.save(path)

@@ -389,22 +389,55 @@ def cached_word_vectors(workdir: Path, config, train_set: HumanML3DDataset) -> t
     """The run's word vectors and what they were made from: WORKDIR/word_vectors/ when it was made from the
     same source (`config.words.source`, data root, train split), else built by `word_vectorizer_for` and
     stored there, so a resumed run encodes captions exactly as before. The record (source.json) also holds
-    the SHA-256 of the MiniLM weights for the "minilm" source."""
+    the SHA-256 of the MiniLM weights for the "minilm" source. A stored folder that cannot be read (a damaged
+    source.json, words.json or vectors.npy, vectors of another shape than recorded) is one warning line naming
+    the file, and is built and stored anew."""
+    import inspect
+    import warnings
+
+    from t2lm_jax.evaluator.static_vectors import VECTORS_FILE, WORDS_FILE
+    from t2lm_jax.files import MANIFEST, written_entries
+
+    def damaged(message: str) -> None:  # one line: the message names the file
+        warnings.warn_explicit(f"{message}; rebuilding the word vectors", RuntimeWarning, __name__,
+                               inspect.currentframe().f_back.f_lineno)
+
     folder = workdir / WORDS_SUBDIR
     wanted = _word_source(config)
     source_path = folder / WORDS_SOURCE_FILE
     if source_path.is_file():
         try:
-            stored = json.loads(source_path.read_text())
-        except (OSError, json.JSONDecodeError):
+            stored = json.loads(source_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            damaged(f"word-vector record {source_path} cannot be read: {error}")
             stored = None
-        if isinstance(stored, dict) and {key: stored.get(key) for key in wanted} == wanted:
-            return load_word_vectors(folder), stored
-        logger.info("%s was made from other sources; rebuilding the word vectors", folder)
+        else:
+            if not isinstance(stored, dict):
+                damaged(f"word-vector record {source_path} is not a JSON object")
+                stored = None
+        if stored is not None and {key: stored.get(key) for key in wanted} == wanted:
+            try:
+                vectorizer = load_word_vectors(folder)
+            except T2LMError as error:
+                damaged(str(error))
+            else:
+                recorded = (stored.get("vocabulary_size"), stored.get("dim"))
+                if recorded != (len(vectorizer), vectorizer.dim):
+                    damaged(f"word vectors {folder / VECTORS_FILE}: {len(vectorizer)} words of {vectorizer.dim}-d "
+                            f"vectors, {source_path} records {recorded[0]} of {recorded[1]}-d")
+                elif not np.all(np.isfinite(vectorizer.vectors)):
+                    damaged(f"word vectors {folder / VECTORS_FILE} hold non-finite values")
+                else:
+                    return vectorizer, stored
+        elif stored is not None:
+            logger.info("%s was made from other sources; rebuilding the word vectors", folder)
     vectorizer = word_vectorizer_for(config.words.source, train_set)
     record = dict(wanted, vocabulary_size=len(vectorizer), dim=vectorizer.dim)
     if config.words.source == MINILM_SOURCE:
         record["text_weights_sha256"] = default_minilm_encoder().weights_hash
+    if folder.is_dir() and written_entries(folder) is None:  # a damaged manifest: the folder's own files go
+        for name in (WORDS_FILE, VECTORS_FILE, WORDS_SOURCE_FILE, MANIFEST):  # (anything else stays, and is
+            (folder / name).unlink(missing_ok=True)  # refused below as not written by t2lm)
     with staged_folder(folder, overwrite=True, what="word-vector folder") as staging:
         save_word_vectors(staging, vectorizer)
         (staging / WORDS_SOURCE_FILE).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")

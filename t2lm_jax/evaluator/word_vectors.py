@@ -2,7 +2,10 @@
 
 The official vocabulary is three files in one folder (GloVe 300-d vectors restricted to the HumanML3D words):
 ``our_vab_data.npy`` (vectors [V, 300]), ``our_vab_words.pkl`` (list of words) and ``our_vab_idx.pkl``
-(dict word → row of the vectors).
+(dict word → row of the vectors). The two pickles are read by a restricted unpickler (`read_pickle`) that
+builds plain containers, strings, numbers and numpy arrays only: a pickle that names any other global (a
+function it would call, such as ``os.system``) is refused with one line naming the file and the global, and
+nothing of it runs. The official files name no global at all (protocol 3: a list and a dict of str → int).
 
 A HumanML3D caption is a list of ``word/POS`` tokens (spaCy universal tags). One token becomes (vector,
 one-hot over the 15 POS categories):
@@ -15,13 +18,14 @@ For the evaluator a caption becomes ``sos/OTHER`` + its first 20 tokens + ``eos/
 
 from __future__ import annotations
 
+import io
 import pickle
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, first_line
 from t2lm_jax.files import read_npy
 
 POS_CATEGORIES = ("VERB", "NOUN", "DET", "ADP", "NUM", "AUX", "PRON", "ADJ", "ADV",
@@ -126,8 +130,8 @@ class WordVectorizer:
             if not required.is_file():
                 raise T2LMError(f"word-vector file {required} does not exist")
         vectors = read_npy(data_path, "word-vector file")
-        words = _read_pickle(words_path)
-        word_to_row = _read_pickle(index_path)
+        words = read_pickle(words_path)
+        word_to_row = read_pickle(index_path)
         if not isinstance(words, (list, tuple)) or not all(isinstance(word, str) for word in words):
             raise T2LMError(f"word-vector file {words_path}: expected a list of words")
         if not isinstance(word_to_row, Mapping):
@@ -189,10 +193,48 @@ class WordVectorizer:
         return np.stack(word_embs), np.stack(onehots), np.asarray(lengths, np.int32)
 
 
-def _read_pickle(path: Path):
+# The globals a word-vector pickle may name: containers pickled by reference (protocols 0-2 spell builtins
+# __builtin__), bytes of protocols 0-2 (_codecs.encode of a str, a codec of the standard library's encodings
+# package), and numpy's array, dtype and scalar reconstruction (numpy 1.x writes numpy.core.*, numpy 2
+# numpy._core.*). Each of them only builds data. (The official files, protocol 3, name none of them.)
+ALLOWED_PICKLE_GLOBALS = frozenset({
+    ("builtins", "set"), ("builtins", "frozenset"), ("__builtin__", "set"), ("__builtin__", "frozenset"),
+    ("collections", "OrderedDict"), ("_codecs", "encode"),
+    ("numpy", "ndarray"), ("numpy", "dtype"),
+    ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
+    ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
+    ("numpy.core.numeric", "_frombuffer"), ("numpy._core.numeric", "_frombuffer"),  # protocol 5 arrays
+})
+
+
+class RestrictedUnpickler(pickle.Unpickler):
+    """A `pickle.Unpickler` whose `find_class` resolves only ALLOWED_PICKLE_GLOBALS; any other global raises
+    T2LMError naming the file (`path`) and the global, before anything of the pickle is called."""
+
+    def __init__(self, file, path: str | Path):
+        super().__init__(file)
+        self.path = path
+
+    def find_class(self, module: str, name: str):
+        if (module, name) not in ALLOWED_PICKLE_GLOBALS:
+            raise T2LMError(f"word-vector file {self.path} refers to the global {module}.{name}, which is not "
+                            f"allowed (only plain containers, strings, numbers and numpy arrays): refused")
+        if module.startswith("numpy.core."):  # numpy 2 keeps numpy.core only as a deprecated alias
+            try:
+                return super().find_class("numpy._core." + module.removeprefix("numpy.core."), name)
+            except (ImportError, AttributeError):
+                pass
+        return super().find_class(module, name)
+
+
+def read_pickle(path: str | Path):
+    """The data in the pickle file `path`, read by `RestrictedUnpickler`; T2LMError with one line naming the file
+    (and the refused global, for a pickle that names one) otherwise."""
     try:
         with open(path, "rb") as handle:
-            return pickle.load(handle)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError,
-            ValueError) as error:
-        raise T2LMError(f"word-vector file {path} cannot be read: {error}") from None
+            data = handle.read()
+        return RestrictedUnpickler(io.BytesIO(data), path).load()
+    except T2LMError:
+        raise
+    except Exception as error:  # noqa: BLE001 - whatever a damaged pickle makes the unpickler raise
+        raise T2LMError(f"word-vector file {path} cannot be read: {first_line(error, limit=None)}") from None

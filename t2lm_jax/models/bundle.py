@@ -14,6 +14,7 @@ A folder is written into a temporary sibling and renamed into place, so a failed
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -146,13 +147,86 @@ def _vqvae_to_json(vqvae: VQVAE) -> dict:
 
 
 def _vqvae_from_json(values: Mapping, where: str) -> VQVAE:
+    sections = {"vqvae": values}
+    if isinstance(values, dict):
+        sections.update({"vqvae.model": values.get("model"), "vqvae.quantizer": values.get("quantizer")})
+    for key, value in sections.items():
+        if not isinstance(value, dict):
+            raise T2LMError(f"{where}: bad VQ-VAE config ({key} must be a JSON object, got {_json_type(value)})")
     values = dict(values)
     try:
         values["model"] = VQVAEConfig.from_mapping(values["model"])
         values["quantizer"] = config_from_mapping(QuantizerConfig, values["quantizer"], "quantizer")
         return config_from_mapping(VQVAE, values, "VQ-VAE bundle")
-    except (KeyError, TypeError, T2LMError) as error:
-        raise T2LMError(f"{where}: bad VQ-VAE config ({error})") from None
+    except (KeyError, TypeError, ValueError, T2LMError) as error:  # T2LMError is a ValueError
+        raise T2LMError(f"{where}: bad VQ-VAE config ({first_line(error)})") from None
+
+
+def _json_type(value) -> str:
+    return {dict: "an object", list: "a list", str: "a string", bool: "a bool", type(None): "null"}.get(
+        type(value), f"the number {value!r}" if isinstance(value, (int, float)) else type(value).__name__)
+
+
+# Loop counts a model.json may ask for: building the expected shapes traces every layer, so a count no trained
+# model has (num_layers=10**9) would hang the load. Far above any model of the paper's family (3-18 layers,
+# 2-3 down levels, residual stacks of depth 3).
+MAX_LAYERS, MAX_DOWN_LEVELS = 64, 16
+
+
+def _check_sizes(vqvae: VQVAE, text2code: Text2CodeConfig, where: str) -> None:
+    counts = {"vqvae.model.depth": (vqvae.model.depth, MAX_LAYERS),
+              "vqvae.model.down_levels": (vqvae.model.down_levels, MAX_DOWN_LEVELS),
+              "text2code.h1.num_layers": (text2code.h1.num_layers, MAX_LAYERS),
+              "text2code.h2.num_layers": (text2code.h2.num_layers, MAX_LAYERS)}
+    for name, (value, limit) in counts.items():
+        if value > limit:
+            raise T2LMError(f"{where}: {name}={value} is more than a model folder may hold ({limit})")
+
+
+@functools.lru_cache(maxsize=8)
+def _expected_shapes(vqvae: VQVAE, text2code: Text2CodeConfig):
+    """(VQ-VAE params, VQ-VAE extra, text-to-code params) as ShapeDtypeStructs: what the configs build."""
+    params, extra = jax.eval_shape(vqvae.init, jax.random.PRNGKey(0))
+    text2code_params = jax.eval_shape(lambda key: init_text2code(text2code, key), jax.random.PRNGKey(0))["params"]
+    return params, extra, text2code_params, vqvae.codebooks(params, extra).shape
+
+
+# No trained weight, codebook entry or feature statistic comes near this (the demo model's largest is ~64); a
+# flipped exponent bit does (0.05 becomes ~1.7e37), and decoding with it overflows to NaN motion.
+MAX_ABS_VALUE = 1e6
+
+
+def _check_values(arrays: Mapping[str, np.ndarray], path: Path) -> None:
+    """T2LMError naming the tensor unless every tensor is float32 and finite with |value| <= MAX_ABS_VALUE (a
+    bit flipped in the data shows here)."""
+    for key, value in sorted(arrays.items()):
+        if value.dtype != np.float32:
+            raise T2LMError(f"{path}: tensor {key} is {value.dtype}; a model folder holds float32 tensors")
+        bad = ~(np.abs(value) <= MAX_ABS_VALUE)  # NaN compares False
+        if bad.any():
+            index = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise T2LMError(f"{path}: tensor {key} holds {value[index]} at index {index} (NaN, infinite or beyond "
+                            f"±{MAX_ABS_VALUE:g}); the file is damaged")
+
+
+def _frame_range(description: dict, vqvae: VQVAE, text2code: Text2CodeConfig, where: str) -> tuple[int, int]:
+    """(min_frames, max_frames) of model.json's "frames": multiples of l within what the model can sample."""
+    step, longest = vqvae.model.frames_per_code, text2code.max_code_len * vqvae.model.frames_per_code
+    frames = description.get("frames", {})
+    if not isinstance(frames, dict):
+        raise T2LMError(f"{where}: frames must be a JSON object {{min, max, per_code}}, got {_json_type(frames)}")
+    values = {"min": frames.get("min", step), "max": frames.get("max", longest),
+              "per_code": frames.get("per_code", step)}
+    for name, value in values.items():
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise T2LMError(f"{where}: frames.{name} must be an integer, got {_json_type(value)}")
+    if values["per_code"] != step:
+        raise T2LMError(f"{where}: frames.per_code={values['per_code']} but the VQ-VAE has {step} frames per code")
+    low, high = values["min"], values["max"]
+    if not (step <= low <= high <= longest and low % step == 0 and high % step == 0):
+        raise T2LMError(f"{where}: frames min={low}, max={high} must be multiples of {step} with {step} <= min <= "
+                        f"max <= {longest} (max_code_len {text2code.max_code_len} codes of {step} frames)")
+    return low, high
 
 
 def save_model(model: T2LMModel, folder: str | os.PathLike, overwrite: bool = False) -> Path:
@@ -185,9 +259,13 @@ def save_model(model: T2LMModel, folder: str | os.PathLike, overwrite: bool = Fa
 
 
 def load_model(folder: str | os.PathLike) -> T2LMModel:
-    """The model in a folder written by `save_model` (T2LMError naming the file for anything missing)."""
+    """The model in a folder written by `save_model`: T2LMError (one line naming the file) for a file missing, a
+    model.json that is not the format's (wrong types, missing or unknown config keys, sizes no model has, a frame
+    range the model cannot sample), a tensor file that is damaged (truncated, not safetensors, a dtype other
+    than float32, NaN or infinite values) or that does not match model.json, tensor for tensor."""
     folder = Path(folder)
     description_path = folder / MODEL_FILE
+    where = str(description_path)
     if not description_path.is_file():
         raise T2LMError(f"{folder}: not a model folder ({description_path} does not exist)")
     description = read_json(description_path, "model description")
@@ -196,55 +274,88 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
     for name in (VQVAE_FILE, TEXT2CODE_FILE):
         if not (folder / name).is_file():
             raise T2LMError(f"{folder}: {name} is missing")
-    vqvae = _vqvae_from_json(description["vqvae"], str(description_path))
+    vqvae = _vqvae_from_json(description.get("vqvae"), where)
+    if not isinstance(description.get("text2code"), dict):
+        raise T2LMError(f"{where}: bad text2code config (text2code must be a JSON object, got "
+                        f"{_json_type(description.get('text2code'))})")
     try:
         text2code = Text2CodeConfig.from_mapping(description["text2code"])
-    except (KeyError, TypeError) as error:
-        raise T2LMError(f"{description_path}: bad text2code config ({error})") from None
+    except (KeyError, TypeError, ValueError) as error:  # T2LMError (a bad value) is a ValueError
+        raise T2LMError(f"{where}: bad text2code config ({first_line(error)})") from None
+    _check_sizes(vqvae, text2code, where)
+    text_backbone = description.get("text_backbone", "minilm")
+    try:
+        from t2lm_jax.text.select import parse_backbone_spec
+
+        parse_backbone_spec(text_backbone)
+    except T2LMError as error:
+        raise T2LMError(f"{where}: text_backbone: {error}") from None
+    info = description.get("info", {})
+    if not isinstance(info, dict):
+        raise T2LMError(f"{where}: info must be a JSON object, got {_json_type(info)}")
+    min_frames, max_frames = _frame_range(description, vqvae, text2code, where)
+    try:
+        expected_params, _, expected_text2code, books = _expected_shapes(vqvae, text2code)
+    except Exception as error:  # noqa: BLE001 - tracing a config no model has fails in many ways (sizes overflow)
+        raise T2LMError(f"{where}: the configs describe no model that can be built ({first_line(error)})") from None
     vqvae_arrays = _read_tensors(folder / VQVAE_FILE)
     for key in ("codebooks", "normalization/mean", "normalization/std"):
         if key not in vqvae_arrays:
             raise T2LMError(f"{folder / VQVAE_FILE}: has no tensor {key!r}")
-    expected_params, expected_extra = jax.eval_shape(vqvae.init, jax.random.PRNGKey(0))
     _check_shapes(vqvae_arrays, {k: v for k, v in expected_params.items() if k != "codebooks"}, "params",
                   folder / VQVAE_FILE, "VQ-VAE")
-    books = vqvae.codebooks(expected_params, expected_extra).shape
     dim = vqvae.model.input_dim
     for key, shape in (("codebooks", books), ("normalization/mean", (dim,)), ("normalization/std", (dim,))):
         if tuple(vqvae_arrays[key].shape) != tuple(shape):
             raise T2LMError(f"{folder / VQVAE_FILE}: tensor {key} has shape {list(vqvae_arrays[key].shape)} but "
                             f"model.json's VQ-VAE needs {list(shape)}")
+    _check_values(vqvae_arrays, folder / VQVAE_FILE)
+    if not (vqvae_arrays["normalization/std"] > 0).all():
+        entry = int(np.argmax(vqvae_arrays["normalization/std"] <= 0))
+        raise T2LMError(f"{folder / VQVAE_FILE}: normalization/std entry {entry} is "
+                        f"{vqvae_arrays['normalization/std'][entry]}, every std must be > 0")
+    text2code_arrays = _read_tensors(folder / TEXT2CODE_FILE)
+    _check_shapes(text2code_arrays, expected_text2code, "params", folder / TEXT2CODE_FILE, "text-to-code model")
+    _check_values(text2code_arrays, folder / TEXT2CODE_FILE)
     params = _unflatten(vqvae_arrays, "params")
     transition = params.get("transition") if vqvae.transition_latents else None
     decoder = MotionDecoder(vqvae.model, params["decoder"], jax.device_put(vqvae_arrays["codebooks"]),
                             np.asarray(vqvae_arrays["normalization/mean"], np.float32),
                             np.asarray(vqvae_arrays["normalization/std"], np.float32), transition)
-    text2code_arrays = _read_tensors(folder / TEXT2CODE_FILE)
-    expected = jax.eval_shape(lambda key: init_text2code(text2code, key), jax.random.PRNGKey(0))["params"]
-    _check_shapes(text2code_arrays, expected, "params", folder / TEXT2CODE_FILE, "text-to-code model")
     text2code_params = _unflatten(text2code_arrays, "params")
-    frames = description.get("frames", {})
     return T2LMModel(vqvae=vqvae, encoder_params=params["encoder"], decoder=decoder,
-                     sampler=CodeSampler(text2code, text2code_params),
-                     text_backbone=description.get("text_backbone", "minilm"),
-                     min_frames=int(frames.get("min", vqvae.model.frames_per_code)),
-                     max_frames=int(frames.get("max", text2code.max_code_len * vqvae.model.frames_per_code)),
-                     info=description.get("info", {}), fingerprint=model_fingerprint(folder),
+                     sampler=CodeSampler(text2code, text2code_params), text_backbone=text_backbone,
+                     min_frames=min_frames, max_frames=max_frames, info=info, fingerprint=model_fingerprint(folder),
                      quality_reference=read_quality_reference(folder))
 
 
 def read_quality_reference(folder: str | os.PathLike) -> dict | None:
-    """The QUALITY_FILE of a model folder (`motion.quality.reference_levels`), or None without one."""
+    """The QUALITY_FILE of a model folder (`motion.quality.reference_levels`), or None without one.
+
+    The file is optional, but one that is there is the model's: a file that cannot be read (not UTF-8 JSON, cut
+    short, random bytes, not an object) or lacks a finite p99 level for a boundary measure is an error (T2LMError,
+    one line naming the file), not a warning: treated as absent, it would silently take the boundary flags out of
+    every report made with the model. Deleting the file uses the model without them."""
+    import math
+
     from t2lm_jax.motion.quality import BOUNDARY_MEASURES
 
     path = Path(folder) / QUALITY_FILE
     if not path.is_file():
         return None
-    reference = read_json(path, "quality reference")
-    missing = [name for name in BOUNDARY_MEASURES if not isinstance(reference.get(name), dict)
-               or not isinstance(reference[name].get("p99"), (int, float))]
+    hint = "delete it to use the model without boundary flags"
+    try:
+        reference = read_json(path, "quality reference")
+    except T2LMError as error:
+        raise T2LMError(f"{error}; {hint}") from None
+
+    def level(name):
+        value = reference[name].get("p99") if isinstance(reference.get(name), dict) else None
+        return value if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+    missing = [name for name in BOUNDARY_MEASURES if level(name) is None or not math.isfinite(level(name))]
     if missing:
-        raise T2LMError(f"{path}: no p99 level for {', '.join(missing)}")
+        raise T2LMError(f"quality reference {path} has no finite p99 level for {', '.join(missing)}; {hint}")
     return reference
 
 

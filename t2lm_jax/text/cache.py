@@ -6,11 +6,18 @@ and shards ``shard-<uuid>.npz``, each with ``keys`` (hex SHA-256 of ``name \\0 w
 folder and renamed into place (``t2lm_jax.files.atomic_write``), so a reader never sees a partial shard and an
 interrupted write leaves nothing behind. Different weights hashes live in different folders: embeddings made
 with other weights are never read. ``compact`` merges a folder's shards into one.
+
+The cache heals: a shard that cannot be read (random bytes, cut short, arrays of the wrong shape or type) or a
+``backbone.json`` that cannot be read or describes another backbone is removed (a foreign folder's shards with
+it), with one warning line (a RuntimeWarning) naming the file, or the files when a folder has several; what it
+held is computed again and stored anew (``backbone.json`` is written again at once). A cache folder that cannot
+be written is used read-only from then on (one warning line).
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import os
 import re
@@ -65,6 +72,36 @@ def text_key(backbone_name: str, weights_hash: str, text: str) -> str:
     return hashlib.sha256(payload).hexdigest()
 
 
+def _warn(message: str) -> None:
+    """`message` as a RuntimeWarning of one line (no source line printed under it: the message names the file)."""
+    warnings.warn_explicit(message, RuntimeWarning, __name__, inspect.currentframe().f_back.f_lineno)
+
+
+def _remove(path: Path) -> bool:
+    """Removes `path`; False when it cannot be (a read-only folder)."""
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        return False
+    return True
+
+
+def _report(folder: Path, damaged: list[tuple[Path, str, bool]]) -> None:
+    """One warning line for the damaged files of one folder: [(file, what is wrong with it, removed)]."""
+    if not damaged:
+        return
+    removed = all(gone for *_, gone in damaged)
+    if len(damaged) == 1:
+        (path, problem, _), = damaged
+        _warn(f"text-embedding cache file {path} is damaged ({problem}); {'removed it' if removed else 'skipped it'}"
+              f", its embeddings will be computed again")
+        return
+    shown = "; ".join(f"{path.name}: {problem}" for path, problem, _ in damaged[:3])
+    more = f"; and {len(damaged) - 3} more" if len(damaged) > 3 else ""
+    _warn(f"text-embedding cache folder {folder} has {len(damaged)} damaged files ({shown}{more}); "
+          f"{'removed them' if removed else 'skipped them'}, their embeddings will be computed again")
+
+
 def _safe_name(name: str) -> str:
     cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
     return cleaned or "backbone"
@@ -79,9 +116,12 @@ class _Folder:
         self.vectors: dict[str, np.ndarray] = {}
         self.shards: set[str] = set()
 
-    def refresh(self) -> None:
+    def refresh(self) -> list[tuple[Path, str, bool]]:
+        """Reads the shards not read yet; returns the damaged ones [(shard, what is wrong, removed)]: derived
+        data, removed (when the folder allows), their texts embedded again when next needed."""
+        damaged = []
         if not self.path.is_dir():
-            return
+            return damaged
         for shard in sorted(self.path.glob(_SHARD_GLOB)):
             if shard.name in self.shards:
                 continue
@@ -89,7 +129,11 @@ class _Folder:
                 with np.load(shard, allow_pickle=False) as data:
                     keys, embeddings = data["keys"], data["embeddings"]
                 problem = None
-                if embeddings.ndim != 2 or embeddings.shape != (len(keys), self.dim):
+                if keys.ndim != 1 or keys.dtype.kind != "U":
+                    problem = f"keys of shape {keys.shape} and dtype {keys.dtype}, expected text [n]"
+                elif embeddings.dtype.kind != "f":
+                    problem = f"embeddings of dtype {embeddings.dtype}, expected floats"
+                elif embeddings.ndim != 2 or embeddings.shape != (len(keys), self.dim):
                     problem = f"embeddings of shape {embeddings.shape}, expected ({len(keys)}, {self.dim})"
                 elif not np.all(np.isfinite(embeddings)):
                     problem = "non-finite embeddings"
@@ -97,15 +141,13 @@ class _Folder:
                 continue
             except Exception as error:  # noqa: BLE001 - zip, pickle-free npy and key errors of a damaged file
                 problem = f"unreadable: {first_line(error, limit=None)}"
+            self.shards.add(shard.name)  # read once per process (a damaged one too, when it cannot be removed)
             if problem is not None:
-                # Derived data: drop the shard; its texts are embedded again when next needed.
-                warnings.warn(f"text-embedding cache shard {shard} is damaged ({problem}); removed it, its "
-                              f"embeddings will be computed again", RuntimeWarning, stacklevel=2)
-                shard.unlink(missing_ok=True)
+                damaged.append((shard, problem, _remove(shard)))
                 continue
             for key, vector in zip(keys.tolist(), embeddings):
                 self.vectors[key] = vector
-            self.shards.add(shard.name)
+        return damaged
 
 
 class EmbeddingCache:
@@ -114,6 +156,7 @@ class EmbeddingCache:
     def __init__(self, root: str | os.PathLike | None = None):
         self.root = Path(root) if root is not None else default_cache_dir()
         self._folders: dict[tuple[str, str], _Folder] = {}
+        self.read_only = False  # set when a write failed: the cache is read, not written, from then on
 
     def folder(self, backbone_name: str, weights_hash: str) -> Path:
         """The folder holding one backbone's embeddings for one weights hash."""
@@ -124,21 +167,63 @@ class EmbeddingCache:
     def _index(self, backbone_name: str, weights_hash: str, dim: int) -> _Folder:
         key = (backbone_name, weights_hash)
         index = self._folders.get(key)
+        damaged = []
         if index is None:
             path = self.folder(backbone_name, weights_hash)
-            info_path = path / _INFO_FILE
-            if info_path.is_file():
-                info = json.loads(info_path.read_text())
-                if info.get("weights_hash") != weights_hash or info.get("name") != backbone_name:
-                    raise T2LMError(
-                        f"text-embedding cache folder {path} belongs to {info.get('name')!r} with weights "
-                        f"{info.get('weights_hash')!r}, not {backbone_name!r} with {weights_hash!r}; delete it"
-                    )
-                if int(info.get("dim", dim)) != dim:
-                    raise T2LMError(f"text-embedding cache folder {path} holds {info['dim']}-d vectors, not {dim}-d")
+            damaged = self._check_info(path, backbone_name, weights_hash, dim)
             index = self._folders[key] = _Folder(path, dim)
-        index.refresh()
+        _report(index.path, damaged + index.refresh())
+        if damaged and not self.read_only:  # healed at once: the folder described again
+            self._write(lambda: self._write_info(index.path, backbone_name, weights_hash, dim), index.path)
         return index
+
+    @staticmethod
+    def _write_info(folder: Path, backbone_name: str, weights_hash: str, dim: int) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        info_path = folder / _INFO_FILE
+        if not info_path.is_file():
+            info = {"name": backbone_name, "weights_hash": weights_hash, "dim": dim}
+            with atomic_write(info_path, fsync=True) as stream:
+                stream.write((json.dumps(info, indent=2) + "\n").encode())
+
+    def _write(self, write, folder: Path) -> bool:
+        """Runs `write()`; on an OSError (a read-only or full disk) the cache is read-only from then on (one
+        warning line) and the run goes on. True when it wrote."""
+        try:
+            write()
+        except OSError as error:
+            self.read_only = True
+            _warn(f"text-embedding cache folder {folder} cannot be written ({error.strerror or error}); using the "
+                  f"cache read-only")
+            return False
+        return True
+
+    @staticmethod
+    def _check_info(folder: Path, backbone_name: str, weights_hash: str, dim: int
+                    ) -> list[tuple[Path, str, bool]]:
+        """[(backbone.json, what is wrong, removed)] when the folder's backbone.json cannot be read or describes
+        another backbone (removed, and written anew by `_index`), else []. The shards of a folder whose
+        backbone.json names another backbone go with it (none of them is this backbone's)."""
+        info_path = folder / _INFO_FILE
+        if not info_path.is_file():
+            return []
+        try:
+            info = json.loads(info_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            problem = f"unreadable: {first_line(error, limit=None)}"
+        else:
+            wanted = {"name": backbone_name, "weights_hash": weights_hash, "dim": dim}
+            if not isinstance(info, dict):
+                problem = f"a JSON {type(info).__name__}, not an object"
+            elif {field: info.get(field) for field in wanted} == wanted:
+                return []
+            else:
+                stored = {field: info.get(field) for field in wanted}
+                shards = sorted(folder.glob(_SHARD_GLOB))
+                for shard in shards:
+                    _remove(shard)
+                problem = f"it describes {stored}, not {wanted}; its {len(shards)} shards removed too"
+        return [(info_path, problem, _remove(info_path))]
 
     def lookup(
         self, backbone_name: str, weights_hash: str, dim: int, texts: Sequence[str]
@@ -166,22 +251,26 @@ class EmbeddingCache:
             return
         dim = embeddings.shape[1]
         index = self._index(backbone_name, weights_hash, dim)
-        index.path.mkdir(parents=True, exist_ok=True)
-        info_path = index.path / _INFO_FILE
-        if not info_path.is_file():
-            info = {"name": backbone_name, "weights_hash": weights_hash, "dim": dim}
-            with atomic_write(info_path, fsync=True) as stream:
-                stream.write((json.dumps(info, indent=2) + "\n").encode())
         keys = np.array([text_key(backbone_name, weights_hash, text) for text in texts], dtype="<U64")
-        self._write_shard(index, keys, embeddings)
+
+        def write():
+            self._write_info(index.path, backbone_name, weights_hash, dim)
+            self._write_shard(index, keys, embeddings)
+
+        if self.read_only or not self._write(write, index.path):
+            self._remember(index, keys, embeddings)  # this process still reuses them
+
+    @staticmethod
+    def _remember(index: _Folder, keys: np.ndarray, embeddings: np.ndarray) -> None:
+        for key, vector in zip(keys.tolist(), embeddings):
+            index.vectors[key] = vector
 
     def _write_shard(self, index: _Folder, keys: np.ndarray, embeddings: np.ndarray) -> Path:
         shard = index.path / f"shard-{uuid.uuid4().hex}.npz"
         with atomic_write(shard, fsync=True) as stream:
             np.savez(stream, keys=keys, embeddings=embeddings)
         index.shards.add(shard.name)
-        for key, vector in zip(keys.tolist(), embeddings):
-            index.vectors[key] = vector
+        self._remember(index, keys, embeddings)
         return shard
 
     def compact(self, backbone_name: str, weights_hash: str, dim: int) -> None:

@@ -6,12 +6,14 @@ after a newer one is finalised, so an interrupted save never costs the previous 
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
 import logging
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import jax
 import orbax.checkpoint as ocp
@@ -26,6 +28,65 @@ logger = logging.getLogger("t2lm_jax.train")
 CHECKPOINT_SUBDIR = "checkpoints"
 CONFIG_FILE = "config.json"
 UNREADABLE_SUBDIR = "unreadable_checkpoints"
+DRAIN_SECONDS = 30.0  # how long a closing restore loop waits for the reads still in flight
+
+
+def _drain(loop: asyncio.AbstractEventLoop) -> None:
+    """Runs `loop` until its pending tasks are done (cancelling those left after DRAIN_SECONDS), retrieves their
+    results and closes its async generators: nothing of it is left to call back into it once it is closed."""
+    pending = [task for task in asyncio.all_tasks(loop) if not task.done()]
+    if pending:
+        _, late = loop.run_until_complete(asyncio.wait(pending, timeout=DRAIN_SECONDS))
+        for task in late:
+            task.cancel()
+        if late:
+            loop.run_until_complete(asyncio.wait(late, timeout=DRAIN_SECONDS))
+        for task in pending:
+            if task.done() and not task.cancelled():
+                task.exception()  # retrieved: no "exception was never retrieved" log when it is collected
+    loop.run_until_complete(loop.shutdown_asyncgens())
+
+
+@contextlib.contextmanager
+def _loops_that_finish_their_tasks() -> Iterator[None]:
+    """While inside, every new asyncio event loop drains itself (`_drain`) before it closes.
+
+    Orbax runs each restore on a fresh event loop (`orbax.checkpoint._src.asyncio_utils.run_sync`: a new loop,
+    `run_until_complete`, `close`) and reads the arrays concurrently (`asyncio.gather` over TensorStore reads).
+    When one read fails (a truncated file), gather raises at once and the loop is closed with the other reads
+    still in flight; each of them completes later on a TensorStore thread whose callback calls
+    `loop.call_soon_threadsafe` on the closed loop: an unraisable `RuntimeError('Event loop is closed')` with its
+    traceback on stderr, long after the fallback to the previous step. Draining the loop before it closes
+    waits for those reads; the loop itself is unchanged (the policy's own class, only its `close` wrapped)."""
+    policy = asyncio.get_event_loop_policy()
+    new_event_loop = policy.new_event_loop
+    own = vars(policy).get("new_event_loop")  # an instance attribute already there (None: the class's method)
+
+    def draining_event_loop() -> asyncio.AbstractEventLoop:
+        loop = new_event_loop()
+        close = loop.close
+
+        def drain_then_close() -> None:
+            try:
+                if not loop.is_closed() and not loop.is_running():
+                    _drain(loop)
+            finally:
+                close()
+
+        try:
+            loop.close = drain_then_close
+        except AttributeError:  # a loop type without instance attributes: left as it is
+            pass
+        return loop
+
+    policy.new_event_loop = draining_event_loop
+    try:
+        yield
+    finally:
+        if own is None:
+            del policy.new_event_loop  # the class's method again
+        else:
+            policy.new_event_loop = own
 
 
 def config_to_json(config: Any) -> str:
@@ -146,7 +207,8 @@ class Checkpointer:
     def restore(self, step: int, abstract_state: Any) -> Any:
         """State of ``step``; ``abstract_state`` (arrays or ShapeDtypeStructs with shardings) fixes the tree."""
         target = _abstract_state(abstract_state)
-        return self.manager.restore(int(step), args=ocp.args.StandardRestore(target))
+        with _loops_that_finish_their_tasks():
+            return self.manager.restore(int(step), args=ocp.args.StandardRestore(target))
 
     def restore_latest(self, abstract_state: Any) -> Any | None:
         """State of the newest checkpoint, or None in a fresh workdir."""
@@ -209,9 +271,11 @@ def read_checkpoint(workdir: str | os.PathLike, step: int | None = None) -> tupl
             try:
                 # The saved shapes on one local device: a checkpoint of another topology (more devices or
                 # processes) restores too.
-                target = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=local),
-                                      manager.item_metadata(candidate))
-                tree = manager.restore(candidate, args=ocp.args.StandardRestore(target))
+                with _loops_that_finish_their_tasks():
+                    target = jax.tree.map(
+                        lambda leaf: jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=local),
+                        manager.item_metadata(candidate))
+                    tree = manager.restore(candidate, args=ocp.args.StandardRestore(target))
             except Exception as error:  # noqa: BLE001 - whatever Orbax raises for a damaged step
                 first = first_line(error)
                 if index + 1 == len(candidates):
