@@ -13,133 +13,23 @@ Errors the user can cause (bad flags, files or values) print one line on stderr 
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # python3 -m t2lm_jax.cli: a stop signal during the imports below ends quietly
+    from t2lm_jax.interrupts import exit_on_stop_signals
+
+    exit_on_stop_signals()
+
 import inspect
 import math
 import sys
-from functools import partial
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 from absl import flags
-from ml_collections import config_flags
 
+from t2lm_jax.cli_flags import (COMMAND_FLAGS, HELP_ARGS, check_config_overrides, command_flags, config_field_error,
+                                not_a_flag_of, parse_error, repeated_flag, times)
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
 from t2lm_jax.files import check_output_folder, staged_folder
-
-
-class ConfigFileParser(flags.ArgumentParser):
-    """ml_collections' FILE:ARG parser (`parser`) with FILE a path or the name of a packaged config (`vqvae`,
-    `t2m.py`; `t2lm_jax.train.config_files`)."""
-
-    def __init__(self, parser: flags.ArgumentParser):
-        self.parser = parser
-
-    def parse(self, value):
-        from t2lm_jax.train.config_files import resolve_config_argument
-
-        return self.parser.parse(resolve_config_argument(value))
-
-    def flag_type(self):
-        return self.parser.flag_type()
-
-
-def define_config_flag(flag_values: flags.FlagValues, argv: Sequence[str]) -> None:
-    """`--config=FILE:ARG` on `flag_values`; its `--config.field=value` overrides are read from `argv`."""
-    config_flags.DEFINE_config_file("config", None, "Config file and argument, FILE:ARG: FILE a packaged config "
-                                    "(vqvae, t2m, evaluator) or a path, ARG e.g. paper, tiny or demo; any field "
-                                    "is overridable after it: --config.model.width=128.", flag_values=flag_values,
-                                    lock_config=True, sys_argv=list(argv))
-    flag_values["config"].parser = ConfigFileParser(flag_values["config"].parser)
-
-
-# Every flag but --config, once; a command takes the ones COMMAND_FLAGS names (called with flag_values=...).
-# List defaults are strings, parsed into a fresh list for every FlagValues.
-FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
-    "out": partial(flags.DEFINE_string, "out", None, "Output folder (a non-empty one needs --overwrite)."),
-    "overwrite": partial(flags.DEFINE_bool, "overwrite", False, "Replace a non-empty --out folder."),
-    "seed": partial(flags.DEFINE_integer, "seed", 0, "Random seed (prepare: the starter corpus; generate, "
-                    "evaluate: the code sampler)."),
-    "source": partial(flags.DEFINE_enum, "source", "starter", ["starter", "deepmimic", "bvh"],
-                      "What to build: the starter corpus, the DeepMimic clips only, or a folder of BVH files "
-                      "(--input, --captions)."),
-    "captions": partial(flags.DEFINE_string, "captions", None, "prepare --source=bvh: a file of 'ID#caption' "
-                        "lines (ID: a BVH file's name without .bvh) or a HumanML3D texts/ folder."),
-    "per_family": partial(flags.DEFINE_integer, "per_family", None, "Starter corpus: motions of each family per "
-                          "unit of its weight (walk counts twice); default 150."),
-    "per_pair": partial(flags.DEFINE_integer, "per_pair", None, "Starter corpus: composed motions of each "
-                        "(lower-body, upper-body) pair, 0 for none; default 16 (a held-out pair gets 10, in the split "
-                        "heldout_pairs only)."),
-    "families": partial(flags.DEFINE_list, "families", None, "Starter corpus: only these families (and the "
-                        "compositions of their pairs); default all."),
-    "transitions": partial(flags.DEFINE_integer, "transitions", None, "Multi-action reference sequences in the "
-                           "starter corpus; default 32."),
-    "clips": partial(flags.DEFINE_list, "clips", "", "Only these clips (--source=deepmimic); default all."),
-    "mirror": partial(flags.DEFINE_bool, "mirror", True, "Also write left-right mirrored copies "
-                      "(--source=deepmimic)."),
-    "data": partial(flags.DEFINE_string, "data", None, "A HumanML3D-layout folder."),
-    "bvh": partial(flags.DEFINE_string, "bvh", None, "info: a BVH file whose mapping onto the T2M skeleton to print."),
-    "split": partial(flags.DEFINE_string, "split", None, "Split name; default train (info) or test (evaluate)."),
-    "min_motion_len": partial(flags.DEFINE_integer, "min_motion_len", None, "Shortest motion the reader keeps; "
-                              "default 40 for 22 joints."),
-    "workdir": partial(flags.DEFINE_string, "workdir", None, "Checkpoints, config and logs of a training run."),
-    "coordinator_address": partial(flags.DEFINE_string, "coordinator_address", None, "Multi-process training: "
-                                   "HOST:PORT of process 0, which every process connects to."),
-    "num_processes": partial(flags.DEFINE_integer, "num_processes", None, "Multi-process training: how many "
-                             "processes take part."),
-    "process_id": partial(flags.DEFINE_integer, "process_id", None, "Multi-process training: this process's "
-                          "index, 0..num_processes-1 (0 writes the logs)."),
-    "text": partial(flags.DEFINE_multi_string, "text", [], "A sentence of the stream, in order"),
-    "length": partial(flags.DEFINE_multi_integer, "length", [], "Frames (20 fps) of each --text, in the same "
-                      "order"),
-    "prompts": partial(flags.DEFINE_string, "prompts", None, "generate: a file of sentences instead of "
-                       "--text/--length, lines 'text#frames', or a .json list of {\"text\": ..., \"frames\": N}; "
-                       "evaluate --protocol=families: a JSON file of prompt streams with expectations (see "
-                       "experiments/text_following/heldout.json)."),
-    "model": partial(flags.DEFINE_string, "model", None, "Model folder (`t2lm export` writes one); default: the "
-                     "bundled demo model."),
-    "method": partial(flags.DEFINE_enum, "method", "concat", ["concat", "independent", "blend", "transition"],
-                      "How the sentences' codes become one motion (evaluate: "
-                      "--protocol=families only)."),
-    "blend_frames": partial(flags.DEFINE_integer, "blend_frames", 8, "Cross-fade frames of the blend decoding."),
-    "temperature": partial(flags.DEFINE_float, "temperature", 1.0, "Sampling temperature."),
-    "top_k": partial(flags.DEFINE_integer, "top_k", 0, "Keep the k most likely codes per step (0: all)."),
-    "top_p": partial(flags.DEFINE_float, "top_p", 1.0, "Nucleus sampling mass (1: off)."),
-    "greedy": partial(flags.DEFINE_bool, "greedy", False, "Take the most likely code at every step."),
-    "formats": partial(flags.DEFINE_list, "formats", "npy,gif,bvh,html", "Files to write: npy (joints.npy, "
-                       "features.npy), gif, mp4, bvh (T2M skeleton, metres), html (self-contained viewer)."),
-    "in": partial(flags.DEFINE_alias, "in", "input"),
-    "input": partial(flags.DEFINE_string, "input", None, "The motion to render: joints.npy [T, 22|21, 3], "
-                     "features.npy [T, 263|251], DATA/new_joints/ID.npy or DATA/new_joint_vecs/ID.npy (captioned "
-                     "by DATA/texts/ID.txt), a `t2lm generate` output folder, or a .bvh file."),
-    "fps": partial(flags.DEFINE_float, "fps", 20.0, "Frame rate of an .npy --input."),
-    "replace": partial(flags.DEFINE_integer, "replace", None, "edit: sentence K (from 1) re-sampled with --text "
-                       "and --length (each defaulting to its own)."),
-    "insert": partial(flags.DEFINE_integer, "insert", None, "edit: a new sentence (--text, --length) placed at "
-                      "position K (from 1; one past the last appends)."),
-    "delete": partial(flags.DEFINE_integer, "delete", None, "edit: sentence K (from 1) removed."),
-    "move": partial(flags.DEFINE_string, "move", None, "edit: K:J moves sentence K to position J (from 1)."),
-    "t2mgpt_vq": partial(flags.DEFINE_string, "t2mgpt_vq", None, "A T2M-GPT VQ-VAE checkpoint (net_last.pth: "
-                         "{'net': state_dict}) to import as a VQ-VAE run (needs torch)."),
-    "evaluator": partial(flags.DEFINE_string, "evaluator", None, "Evaluator folder (from `t2lm train "
-                         "--config=evaluator`); 'starter': the bundled evaluator trained on the starter corpus."),
-    "evaluator_checkpoint": partial(flags.DEFINE_string, "evaluator_checkpoint", None, "The official evaluator "
-                                    "checkpoint, e.g. checkpoints/t2m/text_mot_match/model/finest.tar (with "
-                                    "--glove and --evaluator_meta)."),
-    "glove": partial(flags.DEFINE_string, "glove", None, "Folder of the official our_vab_* word-vector files."),
-    "evaluator_meta": partial(flags.DEFINE_string, "evaluator_meta", None, "Folder with the official evaluator's "
-                              "mean.npy / std.npy."),
-    "protocol": partial(flags.DEFINE_list, "protocol", "single,long", "Protocols to run: single, long; or "
-                        "families alone (text following by action family, with --prompts)."),
-    "seeds": partial(flags.DEFINE_list, "seeds", "0,1", "Sampling seeds of the families protocol."),
-    "replications": partial(flags.DEFINE_integer, "replications", 20, "Replications of the single-action "
-                            "protocol."),
-    "mm_texts": partial(flags.DEFINE_integer, "mm_texts", 0, "Captions sampled 30 times for MultiModality "
-                        "(0: skip)."),
-    "streams": partial(flags.DEFINE_integer, "streams", 64, "Streams of 2-4 sentences in the long-term protocol."),
-    "methods": partial(flags.DEFINE_list, "methods", "concat,independent,blend", "Long-term decodings to "
-                       "compare ('transition' for a VQ-VAE with transition latents)."),
-}
-SAMPLING_FLAGS = ("temperature", "top_k", "top_p", "greedy")
 
 
 def _require(flag_values: flags.FlagValues, name: str) -> str:
@@ -199,12 +89,28 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
 
 
 def cmd_info(flag_values: flags.FlagValues) -> None:
-    """Print the summary of an existing HumanML3D-layout folder (--data), or how a BVH file maps onto the T2M
-    skeleton (--bvh=FILE: its units, frames, and which source joint each T2M joint comes from)."""
-    if flag_values.bvh:
-        if flag_values["data"].present:
-            raise T2LMError("give either --data or --bvh, not both")
-        _bvh_info(flag_values.bvh)
+    """Print what a dataset folder, a BVH file or a generated motion holds.
+
+    --data=DIR [--split=train]: the summary of a HumanML3D-layout folder; --bvh=FILE: how a BVH file maps onto
+    the T2M skeleton (its units, frames, and which source joint each T2M joint comes from); --input=DIR: the
+    sentences of a `t2lm generate` or `t2lm edit` output folder, numbered from 1 as `t2lm edit` counts them,
+    with their frames, and the method, seed, sampling and model that made it.
+    """
+    given = [name for name in ("data", "bvh", "input") if flag_values[name].present]
+    if len(given) > 1:
+        raise T2LMError(f"give one of --data, --bvh, --input, not {' and '.join('--' + name for name in given)}")
+    if not given:
+        raise T2LMError("give what to describe: --data=DIR (a dataset folder), --bvh=FILE (a BVH file) or "
+                        "--input=DIR (a `t2lm generate` output folder)")
+    if given[0] != "data":
+        for name in ("split", "min_motion_len"):
+            if flag_values[name].present:
+                raise T2LMError(f"--{name} applies to --data only (got --{given[0]})")
+    if given[0] == "bvh":
+        _bvh_info(_require(flag_values, "bvh"))
+        return
+    if given[0] == "input":
+        _motion_info(Path(_require(flag_values, "input")))
         return
     from t2lm_jax.data.humanml3d import HumanML3DDataset
 
@@ -213,6 +119,67 @@ def cmd_info(flag_values: flags.FlagValues) -> None:
                                min_motion_len=flag_values.min_motion_len)
     for key, value in dataset.summary().items():
         print(f"{key:>16}: {value:.4f}" if isinstance(value, float) else f"{key:>16}: {value}")
+
+
+def _motion_info(folder: Path) -> None:
+    """`t2lm info --input=DIR`: the sentences of a generate / edit folder and how it was made."""
+    from t2lm_jax.files import read_json
+    from t2lm_jax.generate import DEMO_MODEL_DIR
+    from t2lm_jax.models.bundle import model_fingerprint
+
+    if not folder.is_dir():
+        raise T2LMError(f"--input={folder}: {'is a file' if folder.exists() else 'does not exist'}; give a "
+                        f"`t2lm generate` output folder")
+    path = folder / "segments.json"
+    if not path.is_file():
+        raise T2LMError(f"--input={folder}: no segments.json (a folder written by `t2lm generate`?)")
+    summary = read_json(path, "segments file")
+    try:
+        segments = [(str(s["text"]), int(s["start"]), int(s["end"]), int(s["requested_frames"]), int(s["frames"]))
+                    for s in summary["segments"]]
+        method, seed, frames = str(summary["method"]), int(summary["seed"]), int(summary["frames"])
+        fps = float(summary.get("fps", 20))
+        sampling = dict(summary.get("sampling") or {})
+        fingerprint = str(summary.get("model_fingerprint", ""))
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise T2LMError(f"{path}: not a generate summary ({type(error).__name__}: {error})") from None
+    if not fps > 0:
+        raise T2LMError(f"{path}: fps must be positive, got {fps:g}")
+    if not fingerprint:
+        model = "model unknown (no fingerprint recorded)"
+    elif DEMO_MODEL_DIR.is_dir() and model_fingerprint(DEMO_MODEL_DIR) == fingerprint:
+        model = f"the bundled demo model (fingerprint {fingerprint[:12]}...)"
+    else:
+        model = f"model fingerprint {fingerprint[:12]}... (not the bundled demo model)"
+    blend = f" ({summary['blend_frames']}-frame cross-fades)" if "blend_frames" in summary else ""
+    how = "greedy" if sampling.get("method") == "greedy" else ", ".join(
+        f"{key} {sampling[key]}" for key in ("temperature", "top_k", "top_p") if key in sampling) or "unknown"
+    print(f"{folder}: {len(segments)} sentence{'s' if len(segments) != 1 else ''}, {frames} frames "
+          f"({frames / fps:.1f} s at {fps:g} fps), method {method}{blend}, seed {seed}, sampling {how}, {model}")
+    _print_segments(segments, method, blend_frames=summary.get("blend_frames"))
+    edits = summary.get("edits")
+    if isinstance(edits, list) and edits:
+        print(f"edits ({len(edits)}):")
+        for edit in edits:
+            print(f"  {edit}")
+
+
+def _print_segments(segments, method: str, frames_per_code: int | None = None,
+                    blend_frames: int | None = None) -> None:
+    """One line per sentence (text, start, end, requested, generated), numbered from 1: its frames [start, end)
+    of the motion and how many, then what was asked when rounding changed it (to a multiple of
+    `frames_per_code`) and, for a blend, how many were generated (neighbours share each cross-fade, split at
+    its middle)."""
+    for number, (text, start, end, requested, generated) in enumerate(segments, start=1):
+        notes = []
+        if requested != generated:
+            step = f"a multiple of {frames_per_code}" if frames_per_code else "whole code steps"
+            notes.append(f"asked {requested}, rounded to {step}")
+        if method == "blend" and generated != end - start:
+            fade = f"the {blend_frames}-frame cross-fades" if blend_frames else "the cross-fades"
+            notes.append(f"{generated} generated, sharing {fade} with its neighbours")
+        note = f" ({'; '.join(notes)})" if notes else ""
+        print(f"{number}. frames {start:4d}-{end:4d}  {end - start} frames{note}  {text}")
 
 
 def _bvh_info(path: str) -> None:
@@ -227,12 +194,6 @@ def _bvh_info(path: str) -> None:
           f"{mocap.fps:g} fps, unit {mocap.unit}; {how}:")
     for t2m, source in mapping_report(mocap.names, found):
         print(f"  {t2m:>15} <- {source}")
-
-
-def _one_line(error: BaseException) -> str:
-    """First and last non-empty lines of an error message (config errors carry tracebacks)."""
-    lines = [line.strip() for line in str(error).splitlines() if line.strip()] or [type(error).__name__]
-    return lines[0] if len(lines) == 1 else f"{lines[0]} {lines[-1]}"
 
 
 def cmd_train(flag_values: flags.FlagValues) -> None:
@@ -251,6 +212,7 @@ def cmd_train(flag_values: flags.FlagValues) -> None:
     except OSError as error:  # ml_collections reports a config file it could not load lazily
         last_line = [line for line in str(error).splitlines() if line.strip()][-1].strip()
         raise T2LMError(f"--config: {last_line}") from None
+    check_config_overrides(flag_values)
     workdir = _require(flag_values, "workdir")
     from t2lm_jax.train.distributed import initialize
 
@@ -288,28 +250,35 @@ def cmd_import(flag_values: flags.FlagValues) -> None:
     print(f"wrote the VQ-VAE run {out} from {checkpoint}")
 
 
-def _prompts(flag_values: flags.FlagValues):
-    from t2lm_jax.generate import Prompt, parse_prompts_file
+def _prompts(flag_values: flags.FlagValues) -> tuple[list, list[str]]:
+    """The sentences of --text/--length or --prompts, and how a message names each ("sentence N", or
+    "PATH:LINE" for a prompts file)."""
+    from t2lm_jax.generate import Prompt, read_prompts_file
 
     texts, lengths = flag_values.text, flag_values.length
     if flag_values.prompts:
         if texts or lengths:
             raise T2LMError("give either --prompts or --text/--length, not both")
-        return parse_prompts_file(flag_values.prompts)
+        located = read_prompts_file(flag_values.prompts)
+        return [prompt for _, prompt in located], [where for where, _ in located]
+    if flag_values["prompts"].present:
+        raise T2LMError("--prompts is empty: give a prompts file (or --text/--length)")
     if not texts:
         raise T2LMError("give the sentences: --text=... --length=FRAMES (repeated, in order) or --prompts=FILE")
     if len(texts) != len(lengths):
-        raise T2LMError(f"--text was given {len(texts)} times but --length {len(lengths)} times; "
+        raise T2LMError(f"--text was given {times(len(texts))} but --length {times(len(lengths))}; "
                         f"every sentence needs its length")
-    return [Prompt(text, frames) for text, frames in zip(texts, lengths)]
+    return [Prompt(text, frames) for text, frames in zip(texts, lengths)], [
+        f"sentence {number}" for number in range(1, len(texts) + 1)]
 
 
 def cmd_generate(flag_values: flags.FlagValues) -> None:
     """One continuous motion from sentences and lengths.
 
-    --text=... --length=FRAMES, repeated, or --prompts=FILE; writes segments.json and --formats (default
-    npy,gif,bvh,html: joints.npy, features.npy, motion.gif, motion.bvh, motion.html; also mp4) to --out.
-    --model=DIR: a model folder, default the bundled demo model.
+    --text=... --length=FRAMES, repeated, or --prompts=FILE; writes segments.json, codes.npz and --formats
+    (default npy,gif,bvh,html: joints.npy, features.npy, motion.gif, motion.bvh, motion.html; also mp4) to
+    --out. --model=DIR: a model folder, default the bundled demo model. Sentences are numbered from 1 in what
+    it prints, as `t2lm edit` and `t2lm info --input` number them.
     """
     import time
 
@@ -319,40 +288,53 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
     out = check_output_folder(_require(flag_values, "out"), flag_values.overwrite, "--out")  # before any work
     check_seed(flag_values.seed)
     formats = check_formats(flag_values.formats)
-    prompts = _prompts(flag_values)
+    _check_blend_frames(flag_values, flag_values.method == "blend", "--method=blend")
+    prompts, where = _prompts(flag_values)
     sampling = _sampling(flag_values)
     started = time.perf_counter()
     generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method,
                                blend_frames=flag_values.blend_frames)
+    generator.frames(prompts, where, "--blend_frames")  # lengths and cross-fades, before any sampling
     motion = generator.generate(prompts, seed=flag_values.seed)
     generated = time.perf_counter()
-    folder = write_outputs(motion, out, overwrite=flag_values.overwrite, formats=formats)
-    for index, segment in enumerate(motion.segments, start=1):
-        rounding = "" if segment.frames == segment.requested_frames else (
-            f" (asked {segment.requested_frames}, rounded to a multiple of {generator.model.frames_per_code})")
-        print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames{rounding}  "
-              f"{segment.text}")
+    folder = write_outputs(motion, out, overwrite=flag_values.overwrite, formats=formats, what="--out")
+    _print_segments([(s.text, s.start, s.end, s.requested_frames, s.frames) for s in motion.segments],
+                    motion.method, generator.model.frames_per_code, motion.blend_frames)
     _print_boundaries(motion.boundaries, generator.model.quality_reference)
     files = ", ".join(["segments.json", "codes.npz"] + [name for f in formats for name in FORMAT_FILES[f]])
-    print(f"{motion.num_frames} frames ({motion.num_frames / 20:.1f} s at 20 fps), method {motion.method}, "
+    blend = f" ({motion.blend_frames}-frame cross-fades)" if motion.blend_frames is not None else ""
+    print(f"{motion.num_frames} frames ({motion.num_frames / 20:.1f} s at 20 fps), method {motion.method}{blend}, "
           f"seed {motion.seed}: {files} in {folder} (model + sampling + decoding {generated - started:.1f} s, "
           f"writing {time.perf_counter() - generated:.1f} s)")
+
+
+def _check_blend_frames(flag_values: flags.FlagValues, applies: bool, where: str) -> None:
+    """--blend_frames: refused when the blend method is not used (it would change nothing), >= 0."""
+    if not flag_values["blend_frames"].present:
+        return
+    if not applies:
+        raise T2LMError(f"--blend_frames applies to {where} only (got --blend_frames={flag_values.blend_frames})")
+    if flag_values.blend_frames < 0:
+        raise T2LMError(f"--blend_frames must be >= 0 frames, got {flag_values.blend_frames}")
 
 
 def cmd_edit(flag_values: flags.FlagValues) -> None:
     """Change one sentence of a generated motion and keep the rest.
 
-    --input=DIR (or --in=DIR): a `t2lm generate` (or `t2lm edit`) folder; one of --replace=K [--text=... --length=N],
-    --insert=K --text=... --length=N, --delete=K, --move=K:J (sentences numbered from 1, as generate prints
-    them); writes the edited motion to --out (--out=DIR --overwrite may be --input itself). Only the edited
-    sentence is sampled (--seed, default derived from the motion's seed) and only the frames whose decoder
-    receptive field reaches a changed code are decoded again; every other frame is copied. --model: the model
-    that made the motion (default the bundled demo model; checked against segments.json's fingerprint).
+    --input=DIR (or --in=DIR): a `t2lm generate` (or `t2lm edit`) folder made by --method=concat, the default
+    (folders of the independent, blend and transition methods cannot be edited: their frames are not one
+    decode of their codes); one of --replace=K [--text=... --length=N], --insert=K --text=... --length=N,
+    --delete=K, --move=K:J (sentences numbered from 1, as generate and `t2lm info --input=DIR` print them);
+    writes the edited motion to --out (--out=DIR --overwrite may be --input itself). Only the edited sentence is
+    sampled (--seed, default derived from the motion's seed) and only the frames whose decoder receptive field
+    reaches a changed code are decoded again; every other frame is copied. --model: the model that made the
+    motion (default the bundled demo model; checked against segments.json's fingerprint).
     """
+    import re
     import time
 
     from t2lm_jax.edit import MotionSession
-    from t2lm_jax.generate import Generator, read_outputs, write_outputs
+    from t2lm_jax.generate import Generator, Prompt, check_seed, read_outputs, write_outputs
     from t2lm_jax.render.formats import check_formats
 
     source = Path(_require(flag_values, "input"))
@@ -374,7 +356,13 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
         raise T2LMError("an edit changes one sentence: give --text and --length at most once each")
     if operation == "insert" and not (texts and lengths):
         raise T2LMError("--insert needs the new sentence's --text and --length")
-    seed = flag_values.seed if flag_values["seed"].present else None
+    move = None
+    if operation == "move":
+        move = re.fullmatch(r"\s*([0-9]+)\s*:\s*([0-9]+)\s*", flag_values.move)
+        if move is None:
+            raise T2LMError(f"--move={flag_values.move!r}: expected K:J (sentence numbers from 1)")
+    seed = None if flag_values.seed is None else check_seed(flag_values.seed)
+    _check_editable(source)
     started = time.perf_counter()
     generator = Generator.load(flag_values.model)
     motion = read_outputs(source, generator)
@@ -388,33 +376,52 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
     session = MotionSession(generator, motion, edits_done=len(previous))
     count = len(motion.segments)
 
-    def sentence(value, flag: str, allow_end: bool = False) -> int:
+    def sentence(value: int, flag: str, allow_end: bool = False) -> int:
         top = count + 1 if allow_end else count
         if not 1 <= value <= top:
-            raise T2LMError(f"--{flag}={value}: the motion has {count} sentences (1..{top})")
+            given = flag_values[flag].value
+            what = "sentence" if not allow_end else "position"
+            raise T2LMError(f"--{flag}={given}: {what} {value} is not in 1..{top} (the motion has {count} "
+                            f"sentence{'s' if count != 1 else ''}{'; one past the last appends' if allow_end else ''})")
         return value - 1
 
-    if operation == "replace":
-        report = session.replace(sentence(flag_values.replace, "replace"), texts[0] if texts else None,
-                                 lengths[0] if lengths else None, seed=seed)
-    elif operation == "insert":
-        report = session.insert(sentence(flag_values.insert, "insert", True), texts[0], lengths[0], seed=seed)
+    if operation in ("replace", "insert"):
+        index = sentence(flag_values[operation].value, operation, operation == "insert")
+        old = motion.segments[index] if operation == "replace" else None
+        prompt = Prompt(texts[0] if texts else old.text, lengths[0] if lengths else old.requested_frames)
+        generator.frames([prompt], [f"--{operation}={index + 1}"])  # before any sampling
+        if operation == "replace":
+            report = session.replace(index, prompt.text, prompt.frames, seed=seed)
+        else:
+            report = session.insert(index, prompt.text, prompt.frames, seed=seed)
     elif operation == "delete":
         report = session.delete(sentence(flag_values.delete, "delete"))
     else:
-        first, colon, second = flag_values.move.partition(":")
-        if not (colon and first.strip().isdigit() and second.strip().isdigit()):
-            raise T2LMError(f"--move={flag_values.move!r}: expected K:J (sentence numbers from 1)")
-        report = session.move(sentence(int(first), "move"), sentence(int(second), "move"))
+        report = session.move(sentence(int(move.group(1)), "move"), sentence(int(move.group(2)), "move"))
     edited = session.motion
     folder = write_outputs(edited, out, overwrite=flag_values.overwrite, formats=formats,
-                           extra={"edits": [*previous, report.describe()]})
-    for index, segment in enumerate(edited.segments, start=1):
-        print(f"{index}. frames {segment.start:4d}-{segment.end:4d}  {segment.frames} frames  {segment.text}")
+                           extra={"edits": [*previous, report.describe()]}, what="--out")
+    _print_segments([(s.text, s.start, s.end, s.requested_frames, s.frames) for s in edited.segments], "concat",
+                    generator.model.frames_per_code)
     print(report.describe())
     _print_boundaries(edited.boundaries, generator.model.quality_reference)
     print(f"{edited.num_frames} frames ({edited.num_frames / 20:.1f} s at 20 fps) in {folder} "
           f"({time.perf_counter() - started:.1f} s)")
+
+
+def _check_editable(source: Path) -> None:
+    """T2LMError naming --input unless its segments.json (when there is one: `read_outputs` names what is
+    missing) records the concat method, the one whose frames are one decode of the codes."""
+    from t2lm_jax.files import read_json
+
+    summary_path = source / "segments.json"
+    if not summary_path.is_file():
+        return
+    method = read_json(summary_path, "segments file").get("method", "concat")
+    if method != "concat":
+        raise T2LMError(f"--input={source}: only concat motions can be edited, and {summary_path} records "
+                        f"--method={method} (its frames are not one decode of its codes); generate the motion with "
+                        f"--method=concat, the default, to edit it")
 
 
 def _print_boundaries(boundaries, reference) -> None:
@@ -436,7 +443,8 @@ def cmd_render(flag_values: flags.FlagValues) -> None:
 
     --input=PATH: joints.npy, features.npy, a HumanML3D item (DATA/new_joints/ID.npy, DATA/new_joint_vecs/ID.npy),
     a `t2lm generate` output folder or a .bvh file; writes --formats (default npy,gif,bvh,html; also mp4; bvh
-    needs the 22 T2M joints) to --out. --fps: the frame rate of an .npy input (default 20).
+    needs the 22 T2M joints) to --out. npy writes joints.npy, and features.npy for an input that has features
+    (not a joints.npy or a .bvh). --fps: the frame rate of an .npy input (default 20).
     """
     from t2lm_jax.render.formats import DEFAULT_FORMATS, FORMAT_FILES, check_formats, read_motion_input, \
         write_motion_files
@@ -452,8 +460,10 @@ def cmd_render(flag_values: flags.FlagValues) -> None:
         written = write_motion_files(staging, motion.joints, motion.fps, motion.segments, formats,
                                      features=motion.features, title=None)
     names = [name for f in formats for name in FORMAT_FILES[f] if name in written]
+    note = (" (no features.npy: the input has no HumanML3D features; `t2lm prepare --source=bvh` computes a "
+            "BVH's)" if "npy" in formats and "features.npy" not in written else "")
     print(f"{len(motion.joints)} frames ({len(motion.joints) / motion.fps:.1f} s at {motion.fps:g} fps), "
-          f"{motion.joints.shape[1]} joints: {', '.join(names)} in {out}")
+          f"{motion.joints.shape[1]} joints: {', '.join(names)} in {out}{note}")
 
 
 def _evaluator(flag_values: flags.FlagValues):
@@ -488,6 +498,14 @@ def _seeds(flag_values: flags.FlagValues) -> list[int]:
 def _sampling(flag_values: flags.FlagValues):
     from t2lm_jax.sampler import SamplingConfig
 
+    temperature, top_k, top_p = flag_values.temperature, flag_values.top_k, flag_values.top_p
+    if not (math.isfinite(temperature) and temperature > 0):
+        raise T2LMError(f"--temperature must be a finite number > 0, got {temperature:g} (for the most likely code "
+                        f"at every step, use --greedy)")
+    if top_k < 0:
+        raise T2LMError(f"--top_k must be >= 0 (0 keeps every code), got {top_k}")
+    if not 0.0 < top_p <= 1.0:
+        raise T2LMError(f"--top_p must be in (0, 1] (1 turns it off), got {top_p:g}")
     return SamplingConfig(method="greedy" if flag_values.greedy else "sample", temperature=flag_values.temperature,
                           top_k=flag_values.top_k, top_p=flag_values.top_p)
 
@@ -511,6 +529,7 @@ def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
         for name in ("model", "seeds"):
             if flag_values[name].present:
                 raise T2LMError(f"--{name} applies to the text-following run, which needs --prompts")
+    _check_blend_frames(flag_values, flag_values.method == "blend", "--method=blend")
     streams = load_prompt_streams(prompts) if prompts else None
     seeds = _seeds(flag_values)
     sampling = _sampling(flag_values)
@@ -592,6 +611,7 @@ def cmd_evaluate(flag_values: flags.FlagValues) -> None:
     methods = flag_values.methods
     if set(methods) - set(LONG_TERM_METHODS) or not methods:
         raise T2LMError(f"--methods must list some of {','.join(LONG_TERM_METHODS)}, got {','.join(methods)}")
+    _check_blend_frames(flag_values, "long" in protocols and "blend" in methods, "--protocol=long with blend in --methods")
     for name in ("replications", "streams"):
         if flag_values[name].value < 1:
             raise T2LMError(f"--{name} must be >= 1, got {flag_values[name].value}")
@@ -624,37 +644,6 @@ COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepar
                                                            "import": cmd_import, "generate": cmd_generate,
                                                            "edit": cmd_edit, "render": cmd_render,
                                                            "evaluate": cmd_evaluate}
-COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
-    "prepare": ("out", "overwrite", "source", "seed", "per_family", "per_pair", "families", "transitions", "clips", "mirror", "input", "in",
-                "captions"),
-    "info": ("data", "split", "min_motion_len", "bvh"),
-    "train": ("config", "workdir", "coordinator_address", "num_processes", "process_id"),
-    "export": ("workdir", "out", "overwrite"),
-    "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
-                 *SAMPLING_FLAGS, "formats"),
-    "edit": ("input", "in", "out", "overwrite", "model", "replace", "insert", "delete", "move", "text", "length",
-             "seed", "formats"),
-    "render": ("input", "out", "overwrite", "formats", "fps"),
-    "import": ("t2mgpt_vq", "data", "out", "overwrite"),
-    "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",
-                 "evaluator_meta", "protocol", "seed", "replications", "mm_texts", "streams", "methods",
-                 "blend_frames", *SAMPLING_FLAGS, "prompts", "seeds", "method"),
-}
-HELP_ARGS = ("--help", "-help", "-h")
-
-
-def command_flags(command: str, argv: Sequence[str] = ()) -> flags.FlagValues:
-    """A fresh FlagValues with the flags of `command` at their defaults; `argv` is the command line it will
-    parse (train's --config reads its overrides there)."""
-    flag_values = flags.FlagValues()
-    for name in COMMAND_FLAGS[command]:
-        if name == "config":
-            define_config_flag(flag_values, argv)
-        else:
-            FLAG_DEFINITIONS[name](flag_values=flag_values)
-    return flag_values
-
-
 def usage() -> str:
     """`t2lm --help`: the commands, one line each."""
     lines = ["usage: t2lm COMMAND --flag=value ...", "",
@@ -686,21 +675,23 @@ def version() -> str:
     return t2lm_jax.__version__
 
 
-def _not_a_flag_of(command: str, name: str) -> str:
-    """The message for a flag `command` does not take: whose flag it is, or that it is nobody's."""
-    if name.startswith("config.") and "config" in COMMAND_FLAGS[command]:
-        return f"--{name}: give --config=FILE:ARG before its overrides"
-    for candidate in (name.split(".", 1)[0], name[2:] if name.startswith("no") else None):  # --noFLAG: a bool
-        owners = [other for other, names in COMMAND_FLAGS.items() if candidate in names]
-        if owners and command not in owners:
-            return f"--{name} is a flag of {', '.join(owners)}, not of {command} (t2lm {command} --help)"
-    return f"unknown flag --{name} for {command} (t2lm {command} --help lists its flags)"
-
-
 def main(argv: Optional[Sequence[str]] = None, compilation_cache: bool = False) -> int:
-    """Parses the command's flags, runs it; returns the exit code (2 for user errors). `compilation_cache`: turn
-    on JAX's persistent compilation cache before the command runs (`t2lm_jax.compilation_cache`)."""
+    """Parses the command's flags, runs it; returns the exit code (2 for user errors; 130 / 143 after Ctrl-C /
+    SIGTERM, `t2lm_jax.interrupts`: one line, nothing half written). `compilation_cache`: turn on JAX's
+    persistent compilation cache before the command runs (`t2lm_jax.compilation_cache`)."""
+    from t2lm_jax.interrupts import StopSignals
+
     args = list(sys.argv if argv is None else argv)[1:]
+    name = f"t2lm {args[0]}" if args and args[0] in COMMANDS else "t2lm"
+    code = 0
+    with StopSignals(name) as stops:
+        code = _parse_and_run(args, compilation_cache)
+    return stops.exit_code or code
+
+
+def _parse_and_run(args: list[str], compilation_cache: bool) -> int:
+    from t2lm_jax.interrupts import nothing_to_lose
+
     commands = ", ".join(COMMANDS)
     if not args:
         print(usage(), end="", file=sys.stderr)
@@ -726,23 +717,28 @@ def main(argv: Optional[Sequence[str]] = None, compilation_cache: bool = False) 
     try:
         rest = flag_values(command_argv)
     except flags.UnrecognizedFlagError as error:
-        print(f"{prefix} {_not_a_flag_of(command, error.flagname)}", file=sys.stderr)
+        print(f"{prefix} {not_a_flag_of(command, error.flagname)}", file=sys.stderr)
         return 2
     except (KeyError, AttributeError) as error:  # ml_collections: an override names no config field
-        overrides = [arg.split("=", 1)[0] for arg in command_argv if arg.startswith("--config.")]
-        print(f"{prefix} {' '.join(overrides) or 'a --config override'}: no such config field ({error})",
-              file=sys.stderr)
+        print(f"{prefix} {config_field_error(flag_args, error)}", file=sys.stderr)
         return 2
     except Exception as error:  # flag parsing is user input (absl and ml_collections config errors)
-        print(f"{prefix} {_one_line(error)}", file=sys.stderr)
+        print(f"{prefix} {parse_error(flag_args, error)}", file=sys.stderr)
+        return 2
+    repeated = repeated_flag(command, flag_values, flag_args)
+    if repeated:
+        print(f"{prefix} {repeated}", file=sys.stderr)
         return 2
     if len(rest) > 1:
         print(f"{prefix} unexpected argument {' '.join(rest[1:])} (flags are --name=value)", file=sys.stderr)
         return 2
-    if compilation_cache:
-        from t2lm_jax.compilation_cache import enable_compilation_cache
+    with nothing_to_lose():  # an exception inside jaxlib's initialisation would abort the interpreter
+        import jax  # noqa: F401
 
-        enable_compilation_cache()
+        if compilation_cache:
+            from t2lm_jax.compilation_cache import enable_compilation_cache
+
+            enable_compilation_cache()
     try:
         COMMANDS[command](flag_values)
     except T2LMError as error:
@@ -759,8 +755,10 @@ def main(argv: Optional[Sequence[str]] = None, compilation_cache: bool = False) 
 
 def run() -> None:
     """Console-script entry point (also ``python3 -m t2lm_jax.cli``): `main` with JAX's persistent compilation
-    cache on (`t2lm_jax.compilation_cache`)."""
-    sys.exit(main(compilation_cache=True))
+    cache on (`t2lm_jax.compilation_cache`); the process ends through `t2lm_jax.interrupts.exit_process`."""
+    from t2lm_jax.interrupts import exit_process
+
+    exit_process(main(compilation_cache=True))
 
 
 if __name__ == "__main__":

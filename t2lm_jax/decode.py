@@ -164,12 +164,12 @@ class MotionDecoder:
         return array.astype(np.int32, copy=False)
 
     def _checked_segments(self, code_segments: Sequence) -> list[np.ndarray]:
-        segments = [self._checked_codes(codes, f"segment {i}") for i, codes in enumerate(code_segments)]
+        segments = [self._checked_codes(codes, f"segment {i} (sentence {i + 1})") for i, codes in enumerate(code_segments)]
         if not segments:
             raise T2LMError("long-term decode: need at least one code segment")
         for i, codes in enumerate(segments):
             if codes.shape[0] < 1:
-                raise T2LMError(f"segment {i}: needs at least one code step, got 0")
+                raise T2LMError(f"segment {i} (sentence {i + 1}): needs at least one code step, got 0")
         return segments
 
     # -- decoding
@@ -337,8 +337,8 @@ def _blend(decoder: MotionDecoder, segments: list[np.ndarray], blend_frames: int
     for i, piece in enumerate(pieces):
         ends = (i > 0) + (i < len(pieces) - 1)
         if len(piece) < ends * blend_frames:
-            raise T2LMError(f"blend decode: segment {i} has {len(piece)} frames, fewer than the "
-                            f"{ends} x {blend_frames} frames of its cross-fade(s)")
+            raise T2LMError(f"blend decode: segment {i} (sentence {i + 1}) has {len(piece)} frames, fewer than the "
+                            f"{ends} x {blend_frames} frames of its cross-fade(s) (blend_frames={blend_frames})")
     weights = crossfade_weights(blend_frames)[:, None]
     out = [pieces[0]]
     for piece in pieces[1:]:

@@ -2,7 +2,8 @@
 
     from t2lm_jax.edit import MotionSession
     session = MotionSession(generator, motion)            # a GeneratedMotion of the concat method
-    report = session.replace(1, "a person jumps twice", 80)  # sentences are numbered from 0 here
+    report = session.replace(1, "a person jumps twice", 80)  # indices from 0 here: the second sentence
+    report.operation                                      # "replace sentence 2, seed ...": from 1, as printed
     session.motion                                        # the edited GeneratedMotion
     report.spans, report.seconds                          # frames re-decoded
 
@@ -21,7 +22,8 @@ re-decoded runs are the minimal ones the receptive field implies.
 Joints are recomputed from the features of the whole motion (the root trajectory is integrated from the
 root's velocities, so everything after an edit that changes the root's path moves with it rigidly).
 
-Only the concat method is editable: the other methods' frames are not one decode of the codes.
+Only the concat method is editable: the other methods' frames are not one decode of the codes (a `t2lm
+generate --method=independent|blend|transition` folder is refused, naming its method).
 """
 
 from __future__ import annotations
@@ -43,8 +45,9 @@ _EDIT_SEED_STEP = 1_000_003  # an edit's default seed: (motion seed + this x edi
 
 @dataclasses.dataclass(frozen=True)
 class EditReport:
-    """What an edit did. operation: "replace 1", "insert 2", "delete 0", "move 3 to 1" (0-based), with the
-    sampling seed of a new sentence ("replace 1, seed 5"). spans: [(start, end)] frame ranges of the new
+    """What an edit did. operation: "replace sentence 2", "insert sentence 3", "delete sentence 1", "move
+    sentence 4 to position 2" — sentences numbered from 1, as `t2lm` prints them (the session's methods take
+    indices from 0) — with the sampling seed of a new sentence ("replace sentence 2, seed 5"). spans: [(start, end)] frame ranges of the new
     motion that were re-decoded (every other frame was copied); kept_frames / decoded_frames: their counts.
     seconds: sampling + decoding time."""
 
@@ -128,19 +131,19 @@ class MotionSession:
         segment = self.motion.segments[index]
         prompt = Prompt(segment.text if text is None else text,
                         segment.requested_frames if frames is None else frames)
-        return self._edit(f"replace {index}", index, index + 1, [prompt], seed)
+        return self._edit(f"replace sentence {index + 1}", index, index + 1, [prompt], seed)
 
     def insert(self, index: int, text: str, frames: int, seed: int | None = None) -> EditReport:
         """A new sentence placed before sentence `index` (`index` = the count: at the end)."""
         index = self._index(index, "insert", allow_end=True)
-        return self._edit(f"insert {index}", index, index, [Prompt(text, frames)], seed)
+        return self._edit(f"insert sentence {index + 1}", index, index, [Prompt(text, frames)], seed)
 
     def delete(self, index: int) -> EditReport:
         """Sentence `index` removed; the motion must keep at least one sentence."""
         index = self._index(index, "delete")
         if len(self.motion.segments) == 1:
             raise T2LMError("delete: the motion has one sentence; it cannot become empty")
-        return self._edit(f"delete {index}", index, index + 1, [], None)
+        return self._edit(f"delete sentence {index + 1}", index, index + 1, [], None)
 
     def move(self, source: int, destination: int) -> EditReport:
         """Sentence `source` moved to position `destination` (its index once moved); nothing re-sampled."""
@@ -148,7 +151,8 @@ class MotionSession:
         destination = self._index(destination, "move")
         order = list(range(len(self.motion.segments)))
         order.insert(destination, order.pop(source))
-        return self._rebuild(f"move {source} to {destination}", order, {}, time.perf_counter())
+        return self._rebuild(f"move sentence {source + 1} to position {destination + 1}", order, {},
+                             time.perf_counter())
 
     # -- the machinery
 
@@ -156,7 +160,7 @@ class MotionSession:
         count = len(self.motion.segments)
         top = count if allow_end else count - 1
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index <= top:
-            raise T2LMError(f"{what}: sentence index must be an integer in 0..{top} (the motion has {count} "
+            raise T2LMError(f"{what}: sentence index must be an integer in 0..{top} (from 0; the motion has {count} "
                             f"sentences), got {index!r}")
         return int(index)
 
@@ -164,6 +168,8 @@ class MotionSession:
         began = time.perf_counter()
         fresh = {}
         if prompts:
+            # lengths checked first, each named by its number (from 1) in the edited motion
+            self.generator.frames(list(prompts), [f"sentence {start + 1 + i}" for i in range(len(prompts))])
             if seed is None:
                 number = self.edits_done + len(self.history) + 1
                 seed = (self.motion.seed + _EDIT_SEED_STEP * number) % 2**63

@@ -17,7 +17,7 @@ class NonFiniteError(RuntimeError):
 
 class TrainingStopped(Exception):
     """A run was stopped by SIGINT or SIGTERM after saving its current step (`saved_step`). The CLI exits with
-    0 for SIGINT and 128 + 15 = 143 for SIGTERM, without a traceback."""
+    128 + the signal's number (130 for SIGINT, 143 for SIGTERM), without a traceback."""
 
     def __init__(self, signal_number: int, saved_step: int | None, message: str):
         super().__init__(message)
@@ -26,9 +26,7 @@ class TrainingStopped(Exception):
 
     @property
     def exit_code(self) -> int:
-        import signal
-
-        return 128 + signal.SIGTERM if self.signal_number == signal.SIGTERM else 0
+        return 128 + int(self.signal_number)
 
 
 def first_line(error: BaseException, limit: int | None = 200) -> str:

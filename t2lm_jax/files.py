@@ -32,6 +32,7 @@ import tempfile
 from pathlib import Path
 from typing import BinaryIO, Iterator
 
+from t2lm_jax import interrupts
 from t2lm_jax.errors import T2LMError
 
 MANIFEST = ".t2lm-manifest.json"
@@ -64,6 +65,12 @@ def foreign_entries(folder: Path) -> list[str]:
     return [name for name in present if name not in own]
 
 
+def _overwrite_name(what: str) -> str:
+    """How a message says "overwrite" to the caller that names its folder `what`: "overwrite=True" when `what`
+    is a Python parameter's name (`write_outputs(..., out)` names it "out"), else the flag --overwrite."""
+    return "overwrite=True" if what.isidentifier() else "--overwrite"
+
+
 def check_output_folder(out: str | os.PathLike, overwrite: bool = False, what: str = "output folder") -> Path:
     """The absolute path of `out` after the checks of the module docstring (T2LMError naming `what` and the
     path otherwise); nothing is created."""
@@ -82,9 +89,9 @@ def check_output_folder(out: str | os.PathLike, overwrite: bool = False, what: s
             if foreign:
                 listed = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
                 raise T2LMError(f"{what} {out} holds files t2lm did not write ({listed}); choose an empty or new "
-                                f"folder (--overwrite replaces only folders t2lm wrote)")
+                                f"folder ({_overwrite_name(what)} replaces only folders t2lm wrote)")
             if not overwrite:
-                raise T2LMError(f"{what} {out} exists and is not empty (use --overwrite to replace it)")
+                raise T2LMError(f"{what} {out} exists and is not empty (use {_overwrite_name(what)} to replace it)")
     ancestor = out.parent
     while not ancestor.exists():
         ancestor = ancestor.parent
@@ -142,36 +149,44 @@ def staged_folder(out: str | os.PathLike, overwrite: bool = False, what: str = "
     except OSError as error:
         _remove_empty(created)
         raise T2LMError(f"cannot create {what} {out}: {error.strerror or error}") from None
+    old = None
     try:
-        try:
-            yield staging
-        except OSError as error:
-            if _write_error(error, staging):
+        with interrupts.pending(staging):
+            try:
+                yield staging
+            except OSError as error:
+                if _write_error(error, staging):
+                    raise T2LMError(f"cannot write {what} {out}: {error.strerror or error}") from None
+                raise
+            interrupts.raise_if_interrupted()  # a stop signal that was dropped on the way never commits
+            entries = sorted(entry.name for entry in staging.iterdir())
+            manifest = {"format": _MANIFEST_FORMAT, "entries": entries}
+            try:
+                (staging / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
+                mask = _umask()
+                for folder, _, names in os.walk(staging):
+                    os.chmod(folder, 0o777 & ~mask)
+                    for name in names:
+                        os.chmod(os.path.join(folder, name), 0o666 & ~mask)
+                check_output_folder(out, overwrite, what)  # nothing foreign appeared meanwhile
+                with interrupts.deferred():  # the renames finish even when a stop signal arrives
+                    if out.exists():
+                        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+                        os.replace(out, old)  # an empty folder may be replaced; old was created empty
+                        os.replace(staging, out)
+                    else:
+                        os.replace(staging, out)
+                    interrupts.note_written(out)
+            except OSError as error:
                 raise T2LMError(f"cannot write {what} {out}: {error.strerror or error}") from None
-            raise
-        entries = sorted(entry.name for entry in staging.iterdir())
-        manifest = {"format": _MANIFEST_FORMAT, "entries": entries}
-        try:
-            (staging / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
-            mask = _umask()
-            for folder, _, names in os.walk(staging):
-                os.chmod(folder, 0o777 & ~mask)
-                for name in names:
-                    os.chmod(os.path.join(folder, name), 0o666 & ~mask)
-            check_output_folder(out, overwrite, what)  # nothing foreign appeared meanwhile
-            if out.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-                os.replace(out, old)  # an empty folder may be replaced; old was created empty
-                os.replace(staging, out)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(staging, out)
-        except OSError as error:
-            raise T2LMError(f"cannot write {what} {out}: {error.strerror or error}") from None
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         _remove_empty(created)
         raise
+    finally:
+        if old is not None:
+            with interrupts.pending(old):
+                shutil.rmtree(old, ignore_errors=True)
 
 
 @contextlib.contextmanager
@@ -185,9 +200,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(handle)
     try:
-        yield Path(temporary)
-        os.chmod(temporary, 0o666 & ~_umask())
-        os.replace(temporary, path)
+        with interrupts.pending(temporary):
+            yield Path(temporary)
+            interrupts.raise_if_interrupted()
+            os.chmod(temporary, 0o666 & ~_umask())
+            with interrupts.deferred():
+                os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise

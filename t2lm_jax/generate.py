@@ -25,6 +25,7 @@ import dataclasses
 import functools
 import json
 import os
+import re
 from pathlib import Path
 from typing import Sequence
 
@@ -68,7 +69,8 @@ class Segment:
 class GeneratedMotion:
     """features float32 [T, D] (HumanML3D features, de-normalised), joints float32 [T, J, 3] (metres, Y up),
     codes int32 per sentence [Tz_i, K], segments, and how it was made (method, seed, sampling, the model's
-    `T2LMModel.fingerprint`); boundaries: the quality of each transition (`sentence_boundaries`)."""
+    `T2LMModel.fingerprint`, blend_frames for the blend method); boundaries: the quality of each transition
+    (`sentence_boundaries`)."""
 
     features: np.ndarray
     joints: np.ndarray
@@ -79,6 +81,7 @@ class GeneratedMotion:
     sampling: SamplingConfig
     model_fingerprint: str = ""
     boundaries: tuple = ()  # motion.quality.boundary_report of the sentence boundaries
+    blend_frames: int | None = None  # the cross-fade of the blend method (None for the other methods)
 
     @property
     def num_frames(self) -> int:
@@ -92,9 +95,18 @@ def load_demo_model() -> T2LMModel:
     return load_model(DEMO_MODEL_DIR)
 
 
-def parse_prompts_file(path: str | os.PathLike) -> list[Prompt]:
-    """Prompts from a file: JSON (a list of {"text": ..., "frames": N}) when it ends in .json, otherwise one
-    sentence per line as `text#frames` (blank lines and lines starting with '#' are skipped)."""
+PROMPTS_GRAMMAR = """A prompts file is UTF-8 text (a leading byte-order mark is ignored) with one sentence per line as
+`text#frames`: the last '#' separates the frames, an integer (ASCII digits), so a text cannot contain '#'; spaces
+and tabs around the text and the frames are ignored; blank lines are skipped, and so is a line whose first
+non-space character is '#' (a comment) unless all that follows that '#' is a number (`#60` is a sentence without
+a text, refused). A file ending in .json is instead a list of {"text": STRING, "frames": INTEGER} objects.
+Sentences are numbered from 1; an error names the file and the line (or the sentence of the JSON list)."""
+
+
+def read_prompts_file(path: str | os.PathLike) -> list[tuple[str, Prompt]]:
+    """(where, prompt) of every sentence of a prompts file (`PROMPTS_GRAMMAR`), where = "PATH:LINE" for a
+    text line, "PATH: sentence N" for an item of a .json list; T2LMError naming the file and the line (or
+    sentence) for anything else. What `t2lm generate --prompts=FILE` reads."""
     from t2lm_jax.files import check_input_file
 
     path = check_input_file(path, "--prompts")
@@ -104,37 +116,113 @@ def parse_prompts_file(path: str | os.PathLike) -> list[Prompt]:
         raise T2LMError(f"--prompts: {path} is not UTF-8 text ({error.reason} at byte {error.start})") from None
     except OSError as error:
         raise T2LMError(f"--prompts: {path} cannot be read: {error.strerror or error}") from None
-    prompts = []
+    content = content.removeprefix("\ufeff")
     if path.suffix.lower() == ".json":
-        try:
-            items = json.loads(content)
-        except json.JSONDecodeError as error:
-            raise T2LMError(f"{path}: not valid JSON ({error})") from None
-        if not isinstance(items, list):
-            raise T2LMError(f"{path}: expected a JSON list of {{\"text\": ..., \"frames\": N}} objects")
-        for index, item in enumerate(items):
-            if not isinstance(item, dict) or set(item) != {"text", "frames"}:
-                raise T2LMError(f"{path}: item {index} must be an object with exactly 'text' and 'frames'")
-            if not isinstance(item["text"], str):
-                raise T2LMError(f"{path}: item {index}: 'text' must be a string")
-            if isinstance(item["frames"], bool) or not isinstance(item["frames"], int):
-                raise T2LMError(f"{path}: item {index}: 'frames' must be an integer, got {item['frames']!r}")
-            prompts.append(Prompt(item["text"], item["frames"]))
+        prompts = _json_prompts(path, content)
     else:
-        for lineno, line in enumerate(content.splitlines(), start=1):
-            stripped = line.strip()
-            if not stripped or stripped.startswith("#"):
-                continue
-            text, sep, frames = stripped.rpartition("#")
-            if not sep:
-                raise T2LMError(f"{path}:{lineno}: expected 'text#frames', got {stripped!r}")
-            try:
-                prompts.append(Prompt(text.strip(), int(frames)))
-            except ValueError:
-                raise T2LMError(f"{path}:{lineno}: frames must be an integer, got {frames.strip()!r}") from None
+        prompts = _line_prompts(path, content)
     if not prompts:
-        raise T2LMError(f"{path}: no prompts")
+        raise T2LMError(f"--prompts: {path} has no sentences (lines 'text#frames'"
+                        f"{', or a non-empty JSON list' if path.suffix.lower() == '.json' else ''})")
     return prompts
+
+
+def parse_prompts_file(path: str | os.PathLike) -> list[Prompt]:
+    """The sentences of a prompts file (`PROMPTS_GRAMMAR`): one `text#frames` per line, or a .json list of
+    {"text": ..., "frames": N}; T2LMError naming the file and the line (or sentence) otherwise."""
+    return [prompt for _, prompt in read_prompts_file(path)]
+
+
+def _shown(text: str, limit: int = 60) -> str:
+    """repr(text), cut to about `limit` characters: what a one-line message quotes of a user's line."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text)} characters)"
+
+
+_NUMBER = re.compile(r"[+-]?[0-9]+(\.[0-9]*)?([eE][+-]?[0-9]+)?")
+
+
+def _frames_value(where: str, frames: str) -> int:
+    """The frames of a `text#frames` line: ASCII digits, a positive integer; T2LMError naming `where`."""
+    shown = frames.strip()
+    if re.fullmatch(r"[0-9]+", shown):
+        if len(shown) > 9:
+            raise T2LMError(f"{where}: frames {shown[:12]}... ({len(shown)} digits) is far beyond a sentence's length "
+                            f"(frames at 20 fps)")
+        if int(shown) < 1:
+            raise T2LMError(f"{where}: frames must be a positive whole number of frames (20 fps), got {shown!r}")
+        return int(shown)
+    if _NUMBER.fullmatch(shown):
+        raise T2LMError(f"{where}: frames must be a positive whole number of frames (20 fps), got {shown!r}")
+    raise T2LMError(f"{where}: frames must be an integer, got {_shown(shown)}")
+
+
+def _line_prompts(path: Path, content: str) -> list[tuple[str, Prompt]]:
+    prompts = []
+    for lineno, line in enumerate(content.replace("\r\n", "\n").replace("\r", "\n").split("\n"), start=1):
+        stripped = line.strip()
+        where = f"{path}:{lineno}"
+        if not stripped:
+            continue
+        text, sep, frames = stripped.rpartition("#")
+        if stripped.startswith("#") and not (text == "" and _NUMBER.fullmatch(frames.strip())):
+            continue  # a comment; '#60' alone is a sentence without a text (refused below)
+        if not sep:
+            raise T2LMError(f"{where}: expected 'text#frames' (e.g. 'a person walks forward#80'), got {_shown(stripped)}")
+        if "#" in text:
+            raise T2LMError(f"{where}: a sentence line has one '#', before its frames; this one has "
+                            f"{stripped.count('#')} in {_shown(stripped)} (a text cannot contain '#'; a comment is a "
+                            f"line of its own starting with '#')")
+        if not text.strip():
+            raise T2LMError(f"{where}: empty text before '#{_shown(frames.strip())[1:-1]}' (lines are 'text#frames')")
+        prompts.append((where, Prompt(text.strip(), _frames_value(where, frames))))
+    return prompts
+
+
+def _json_prompts(path: Path, content: str) -> list[tuple[str, Prompt]]:
+    try:
+        items = json.loads(content)
+    except json.JSONDecodeError as error:
+        raise T2LMError(f"--prompts: {path} is not valid JSON ({error})") from None
+    except (ValueError, RecursionError) as error:  # a number of > 4300 digits; nesting deeper than Python's stack
+        reason = "nested too deeply" if isinstance(error, RecursionError) else str(error).split(";")[0]
+        raise T2LMError(f"--prompts: {path} is not a prompts file ({reason})") from None
+    if not isinstance(items, list):
+        raise T2LMError(f"--prompts: {path} must hold a JSON list of {{\"text\": ..., \"frames\": N}} objects, got "
+                        f"a JSON {_json_kind(items)}")
+    prompts = []
+    for number, item in enumerate(items, start=1):
+        where = f"{path}: sentence {number}"
+        if not isinstance(item, dict):
+            raise T2LMError(f"{where} must be an object {{\"text\": ..., \"frames\": N}}, got a JSON {_json_kind(item)}")
+        if set(item) != {"text", "frames"}:
+            missing, extra = sorted({"text", "frames"} - set(item)), sorted(set(item) - {"text", "frames"})
+            detail = "; ".join(part for part in (f"missing {', '.join(map(repr, missing))}" if missing else "",
+                                                 f"unknown {', '.join(map(repr, extra[:3]))}" if extra else "") if part)
+            raise T2LMError(f"{where} must have exactly the keys 'text' and 'frames' ({detail})")
+        text, frames = item["text"], item["frames"]
+        if not isinstance(text, str):
+            raise T2LMError(f"{where}: 'text' must be a string, got a JSON {_json_kind(text)}")
+        if not text.strip():
+            raise T2LMError(f"{where}: 'text' is empty")
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError as error:  # a JSON escape of half a surrogate pair, e.g. "\ud800"
+            raise T2LMError(f"{where}: 'text' is not valid Unicode ({error.reason} at character {error.start})") from None
+        if isinstance(frames, bool) or not isinstance(frames, int):
+            shown = json.dumps(frames) if isinstance(frames, (float, bool)) else f"a JSON {_json_kind(frames)}"
+            raise T2LMError(f"{where}: 'frames' must be an integer, got {shown}")
+        if not 1 <= frames < 10**9:
+            shown = str(frames) if abs(frames) < 10**9 else f"a number of {len(str(abs(frames)))} digits"
+            raise T2LMError(f"{where}: 'frames' must be a positive whole number of frames (20 fps), got {shown}")
+        prompts.append((where, Prompt(text.strip(), frames)))
+    return prompts
+
+
+def _json_kind(value) -> str:
+    """The JSON name of a parsed value's type: what a message says was found."""
+    if isinstance(value, bool) or value is None:
+        return {True: "true", False: "false", None: "null"}[value]
+    return {dict: "object", list: "list", str: "string", int: "integer", float: "number"}.get(type(value), "value")
 
 
 MAX_SEED = 2**63 - 1
@@ -206,28 +294,51 @@ class Generator:
             self._backbone = _text_backbone(self.model.text_backbone)
         return self._backbone
 
-    def frames(self, prompts: Sequence[Prompt]) -> list[int]:
-        """The length policy: each prompt's length rounded to the nearest multiple of l (halves up);
-        T2LMError for empty text, non-integer lengths or lengths outside the model's trained range
-        [min_frames, max_frames]."""
+    def frames(self, prompts: Sequence[Prompt], where: Sequence[str] | None = None,
+               blend_flag: str = "blend_frames") -> list[int]:
+        """The length policy: each prompt's length, which must lie in the model's trained range [min_frames,
+        max_frames] (multiples of l), rounded to the nearest multiple of l (halves up); T2LMError for empty
+        text, non-integer lengths, lengths outside that range, and a blend whose cross-fades do not fit
+        (`check_blend`). `where`: how a message names each prompt (default "sentence N", from 1; the CLI
+        gives "PATH:LINE" for a prompts file); `blend_flag`: how it names blend_frames ("--blend_frames")."""
         if not prompts:
             raise T2LMError("no sentences given")
         model = self.model
         step = model.frames_per_code
+        names = [f"sentence {index + 1}" for index in range(len(prompts))] if where is None else list(where)
         out = []
-        for index, prompt in enumerate(prompts):
-            where = f"sentence {index + 1}"
+        for name, prompt in zip(names, prompts):
             if not isinstance(prompt.text, str) or not prompt.text.strip():
-                raise T2LMError(f"{where}: empty text")
+                raise T2LMError(f"{name}: empty text")
+            try:
+                prompt.text.encode("utf-8")
+            except UnicodeEncodeError as error:  # half a surrogate pair; undecodable bytes of a command line
+                raise T2LMError(f"{name}: the text is not valid UTF-8 ({error.reason} at character "
+                                f"{error.start})") from None
             if isinstance(prompt.frames, bool) or not isinstance(prompt.frames, (int, np.integer)):
-                raise T2LMError(f"{where} ({prompt.text!r}): length must be an integer number of frames, "
+                raise T2LMError(f"{name} ({_shown(prompt.text, 40)}): length must be an integer number of frames, "
                                 f"got {prompt.frames!r}")
-            frames = int(prompt.frames + step // 2) // step * step
-            if not model.min_frames <= frames <= model.max_frames:
-                raise T2LMError(f"{where} ({prompt.text!r}): length {prompt.frames} frames is outside the "
-                                f"trained range {model.min_frames}..{model.max_frames} frames (20 fps)")
-            out.append(frames)
+            if not model.min_frames <= prompt.frames <= model.max_frames:
+                raise T2LMError(f"{name} ({_shown(prompt.text, 40)}): length {prompt.frames} frames is outside the "
+                                f"trained range {model.min_frames}..{model.max_frames} frames (20 fps) of the model")
+            out.append(int(prompt.frames + step // 2) // step * step)
+        self.check_blend(out, names, blend_flag)
         return out
+
+    def check_blend(self, frames: Sequence[int], where: Sequence[str] | None = None,
+                    flag: str = "blend_frames") -> None:
+        """T2LMError unless every sentence of `frames` (generated lengths) is long enough for the cross-fades of
+        the blend method (n = blend_frames at each of its junctions: n for the first and last, 2n between);
+        nothing to check for the other methods. Checked before any sampling."""
+        if self.method != "blend" or not self.blend_frames:
+            return
+        names = [f"sentence {index + 1}" for index in range(len(frames))] if where is None else list(where)
+        for index, (name, length) in enumerate(zip(names, frames)):
+            ends = (index > 0) + (index < len(frames) - 1)
+            if length < ends * self.blend_frames:
+                raise T2LMError(f"{flag}={self.blend_frames}: {name} has {length} frames, fewer than the {ends} x "
+                                f"{self.blend_frames} frames of its cross-fade{'s' if ends > 1 else ''} (lower "
+                                f"{flag} or lengthen the sentence)")
 
     def sentence_codes(self, prompts: Sequence[Prompt], rng: jax.Array,
                        batch_size: int | None = None) -> list[np.ndarray]:
@@ -273,7 +384,8 @@ class Generator:
         segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n))
                     for prompt, (start, end), n in zip(prompts, spans, frames)]
         return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling,
-                               self.model.fingerprint, sentence_boundaries(joints, segments, self.model))
+                               self.model.fingerprint, sentence_boundaries(joints, segments, self.model),
+                               int(self.blend_frames) if self.method == "blend" else None)
 
     def sentence_features(self, prompts: Sequence[Prompt], rng: jax.Array, batch_size: int = 64) -> list[np.ndarray]:
         """Raw features [frames_i, D] of each sentence generated on its own (codes by `sentence_codes` in
@@ -296,23 +408,26 @@ def sentence_boundaries(joints: np.ndarray, segments: Sequence[Segment], model: 
 
 
 def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False,
-                  formats: Sequence[str] | None = None, fps: int = FPS, extra: dict | None = None) -> Path:
+                  formats: Sequence[str] | None = None, fps: int = FPS, extra: dict | None = None,
+                  what: str = "out") -> Path:
     """Writes OUT/segments.json (text, start, end, requested and generated frames of each sentence; fps, method,
-    seed, sampling, the model's fingerprint, the quality of every boundary; `extra` entries), OUT/codes.npz (every sentence's codes: `codes`
+    seed, sampling, the model's fingerprint, the quality of every boundary, blend_frames for a blend; `extra`
+    entries), OUT/codes.npz (every sentence's codes: `codes`
     int32 [sum Tz_i, K] and `lengths` [N], what `t2lm edit` re-decodes from) and the motion in `formats`
     (`t2lm_jax.render.formats`: npy → joints.npy T×J×3 float32, metres, Y up, and features.npy T×D; gif; mp4;
     bvh; html; default npy, gif, bvh, html). The folder appears complete or not at all (written into a
-    temporary sibling, then renamed)."""
+    temporary sibling, then renamed). `what` names `out` in a message (the CLI: "--out")."""
     from t2lm_jax.render.formats import DEFAULT_FORMATS, check_formats, write_motion_files
 
     formats = check_formats(DEFAULT_FORMATS if formats is None else formats)
     out = Path(out)
-    with staged_folder(out, overwrite, what="--out") as staging:
+    with staged_folder(out, overwrite, what=what) as staging:
         summary = {
             "fps": fps, "frames": motion.num_frames, "method": motion.method, "seed": motion.seed,
             "sampling": dataclasses.asdict(motion.sampling), "model_fingerprint": motion.model_fingerprint,
             "segments": [dataclasses.asdict(segment) for segment in motion.segments],
-            "boundaries": list(motion.boundaries), **(extra or {}),
+            "boundaries": list(motion.boundaries),
+            **({"blend_frames": motion.blend_frames} if motion.blend_frames is not None else {}), **(extra or {}),
         }
         (staging / "segments.json").write_text(json.dumps(summary, indent=2) + "\n")
         np.savez(staging / CODES_FILE, codes=np.concatenate(motion.codes, axis=0).astype(np.int32),
@@ -320,6 +435,25 @@ def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bo
         write_motion_files(staging, motion.joints, fps, [(s.text, s.start, s.end) for s in motion.segments],
                            formats, features=motion.features, boundaries=motion.boundaries)
     return out
+
+
+def check_stored_codes(codes: Sequence[np.ndarray], decoder, path: str | os.PathLike) -> None:
+    """T2LMError naming `path` and the sentence (from 1) unless every sentence's codes [Tz_i, K] fit `decoder`
+    (its K books of C codes: integers in [0, C)) and have at least one step."""
+    books, size = decoder.num_books, decoder.codebook_size
+    for number, sentence in enumerate(codes, start=1):
+        sentence = np.asarray(sentence)
+        if sentence.ndim != 2 or sentence.shape[1] != books:
+            raise T2LMError(f"{path}: sentence {number}: codes of shape {tuple(sentence.shape)}, the model's decoder "
+                            f"takes [steps, {books}] (another model's codes?)")
+        if len(sentence) == 0:
+            raise T2LMError(f"{path}: sentence {number} has no code steps")
+        outside = np.argwhere((sentence < 0) | (sentence >= size))
+        if len(outside):
+            step, book = (int(i) for i in outside[0])
+            raise T2LMError(f"{path}: sentence {number}: code {int(sentence[step, book])} (step {step + 1}, book "
+                            f"{book + 1}) is not one of the model's codes 0..{size - 1} (another model's codes, or a "
+                            f"damaged file?)")
 
 
 def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None) -> GeneratedMotion:
@@ -350,6 +484,8 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
         raise T2LMError(f"{codes_path}: {len(lengths)} code sequences of {int(lengths.sum())} steps "
                         f"({tuple(joined.shape)}) do not match the {len(segments)} sentences of {summary_path}")
     codes = np.split(joined, np.cumsum(lengths)[:-1])
+    if generator is not None:
+        check_stored_codes(codes, generator.model.decoder, codes_path)
     features_path = folder / "features.npy"
     if features_path.is_file():
         features = np.load(features_path).astype(np.float32, copy=False)

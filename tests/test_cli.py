@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import t2lm_jax
-from t2lm_jax import cli
+from t2lm_jax import cli, cli_flags
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.motion import features_to_joints
 
@@ -208,7 +208,7 @@ def test_each_command_help_lists_its_own_flags(command, capsys):
     own = set(cli.COMMAND_FLAGS[command])
     listed = {line.split(":")[0].strip().replace("[no]", "")[2:] for line in lines if line.startswith("  --")}
     assert listed == own, (command, listed ^ own)
-    assert {name for names in cli.COMMAND_FLAGS.values() for name in names} == set(cli.FLAG_DEFINITIONS) | {"config"}
+    assert {name for names in cli.COMMAND_FLAGS.values() for name in names} == set(cli_flags.FLAG_DEFINITIONS) | {"config"}
 
 
 def test_command_help_shows_help_texts_and_defaults_and_wins_over_other_flags(tmp_path, capsys):
@@ -247,8 +247,59 @@ def test_a_flag_of_another_command_is_refused_before_any_work(tmp_path, capsys, 
 
 def test_a_flag_of_no_command_is_named_with_the_command(capsys):
     assert cli.main(["t2lm", "generate", "--text=a", "--length=60", "--out=x", "--outt=y"]) == 2
-    assert capsys.readouterr().err == "t2lm generate: error: unknown flag --outt for generate (t2lm generate --help " \
+    assert capsys.readouterr().err == "t2lm generate: error: unknown flag --outt for generate (did you mean --out? " \
+                                      "t2lm generate --help lists its flags)\n"
+    assert cli.main(["t2lm", "generate", "--text=a", "--length=60", "--out=x", "--zebra=y"]) == 2
+    assert capsys.readouterr().err == "t2lm generate: error: unknown flag --zebra for generate (t2lm generate --help " \
                                       "lists its flags)\n"
+
+
+@pytest.mark.parametrize("args,typo,meant", [
+    (["generate", "--text=a", "--length=60", "--out=x", "--overwirte"], "--overwirte", "--overwrite"),
+    (["generate", "--text=a", "--length=60", "--out=x", "--noovewrite"], "--noovewrite", "--nooverwrite"),
+    (["edit", "--input=x", "--out=y", "--replce=1"], "--replce", "--replace"),
+    (["render", "--inptu=x", "--out=y"], "--inptu", "--input"),
+    (["generate", "--text=a", "--length=60", "--out=x", "--temprature=0.5"], "--temprature", "--temperature"),
+    (["train", "--config=vqvae:tiny", "--workdri=x"], "--workdri", "--workdir"),
+])
+def test_a_flag_typo_gets_the_closest_flag_of_the_command(capsys, args, typo, meant):
+    assert cli.main(["t2lm", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"unknown flag {typo} for {args[0]} (did you mean {meant}? " in err, err
+
+
+@pytest.mark.parametrize("args,flag,given", [
+    (["edit", "--input=IN", "--out=OUT", "--delete=1", "--delete=2"], "--delete", "--delete=1 --delete=2"),
+    (["edit", "--in=IN", "--input=IN", "--out=OUT", "--delete=1"], "--input", "--in=IN --input=IN"),
+    (["generate", "--text=a", "--length=60", "--out=OUT", "--out=OUT2"], "--out", "--out=OUT --out=OUT2"),
+    (["generate", "--text=a", "--length=60", "--out=OUT", "--seed=1", "-seed", "2"], "--seed", "--seed=1 -seed"),
+    (["generate", "--text=a", "--length=60", "--out=OUT", "--overwrite", "--nooverwrite"], "--overwrite",
+     "--overwrite --nooverwrite"),
+    (["render", "--input=IN", "--out=OUT", "--formats=npy", "--formats=gif"], "--formats",
+     "--formats=npy --formats=gif"),
+    (["train", "--config=vqvae:tiny", "--config.model.width=8", "--config.model.width=16", "--workdir=OUT"],
+     "--config.model.width", "--config.model.width=8 --config.model.width=16"),
+    (["train", "--config=vqvae:tiny", "--config=t2m:tiny", "--workdir=OUT"], "--config",
+     "--config=vqvae:tiny --config=t2m:tiny"),
+])
+def test_a_repeated_single_value_flag_is_refused_naming_it(tmp_path, capsys, args, flag, given):
+    """absl keeps the last of a repeated flag silently (`--delete=1 --delete=2` would delete 2 only): every
+    command refuses it before any work; --text and --length repeat by design."""
+    swap = {"IN": str(tmp_path / "in"), "OUT": str(tmp_path / "out")}
+    argv = [arg.replace("OUT2", swap["OUT"] + "2").replace("OUT", swap["OUT"]).replace("IN", swap["IN"]) for arg in args]
+    assert cli.main(["t2lm", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    given = given.replace("OUT2", swap["OUT"] + "2").replace("OUT", swap["OUT"]).replace("IN", swap["IN"])
+    assert err.startswith(f"t2lm {args[0]}: error: {flag} was given twice ({given}") and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_repeatable_flags_still_repeat():
+    argv = ["t2lm generate", "--text=a", "--length=60", "--text=b", "--length=64", "--out=x"]
+    flag_values = cli.command_flags("generate", argv)
+    flag_values(argv)
+    assert cli_flags.repeated_flag("generate", flag_values, argv[1:]) is None
+    assert flag_values.text == ["a", "b"] and flag_values.length == [60, 64]
 
 
 def test_the_readme_first_command_parses():

@@ -143,10 +143,11 @@ def test_the_edit_command_works_on_a_generate_folder(generator, motion, tmp_path
     session = MotionSession(generator, motion)
     report = session.replace(1, "a person jumps twice.", 80)  # the same default seed: the first edit's
     np.testing.assert_array_equal(np.concatenate(edited.codes), np.concatenate(session.motion.codes))
-    assert report.operation == "replace 1, seed 1000003"
+    assert report.operation == "replace sentence 2, seed 1000003"  # the CLI's --replace=2: numbered from 1
     assert np.array_equal(edited.features, session.motion.features)
     summary = json.loads((tmp_path / "edited" / "segments.json").read_text())
-    assert summary["edits"] and summary["edits"][0].startswith("replace 1, seed 1000003: re-decoded")
+    assert summary["edits"] and summary["edits"][0].startswith("replace sentence 2, seed 1000003: re-decoded")
+    assert "replace sentence 2, seed 1000003: re-decoded" in printed
     # The quality of every boundary, against the bundled model's training data, in the file and the console.
     assert generator.model.quality_reference is not None
     assert [entry["frame"] for entry in summary["boundaries"]] == [60, 140, 220]
@@ -159,8 +160,71 @@ def test_the_edit_command_works_on_a_generate_folder(generator, motion, tmp_path
     assert len(read_outputs(tmp_path / "edited").segments) == 3
     for bad, message in ((["--delete=9"], "has 3 sentences"), (["--move=1-2"], "expected K:J"),
                          (["--delete=1", "--move=1:2"], "exactly one of"), (["--insert=1"], "needs the new"),
-                         (["--delete=1", "--text=x"], "takes no --text")):
+                         (["--delete=1", "--text=x"], "takes no --text"),
+                         (["--move=1:9"], "--move=1:9: sentence 9 is not in 1..3 (the motion has 3 sentences)"),
+                         (["--move=9:1"], "--move=9:1: sentence 9 is not in 1..3"),
+                         (["--move=1:²"], "--move='1:²': expected K:J"),
+                         (["--insert=5", "--text=x", "--length=60"], "--insert=5: position 5 is not in 1..4"),
+                         (["--replace=2", "--length=2000"],
+                          "--replace=2 ('a person does two deep squats.'): length 2000 frames is outside the trained range"),
+                         (["--insert=2", "--text=a person kicks.", "--length=20"],
+                          "--insert=2 ('a person kicks.'): length 20 frames is outside the trained range"),
+                         (["--replace=1", "--seed=-3"], "--seed must be an integer"),
+                         (["--delete=1", "--delete=2"], "--delete was given twice")):
         code = cli.main(["t2lm", "edit", f"--input={tmp_path / 'edited'}", f"--out={tmp_path / 'bad'}",
                          "--formats=npy", *bad])
-        assert code == 2 and message in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, (bad, err)
         assert not (tmp_path / "bad").exists()
+
+
+def test_edit_reports_number_sentences_from_one(generator, motion):
+    """What a user reads of an edit (EditReport.operation, describe(), segments.json's edits) numbers sentences
+    from 1 as the CLI does; the session's methods take indices from 0."""
+    session = MotionSession(generator, motion)
+    assert session.insert(0, "a person kicks.", 48, seed=5).operation == "insert sentence 1, seed 5"
+    assert session.delete(2).operation == "delete sentence 3"
+    assert session.move(0, 2).operation == "move sentence 1 to position 3"
+    report = session.replace(3, seed=7)
+    assert report.operation == "replace sentence 4, seed 7" and report.describe().startswith("replace sentence 4, ")
+    from t2lm_jax.errors import T2LMError
+
+    with pytest.raises(T2LMError, match=r"sentence 2 \('a person kicks\.'\): length 2000 frames"):
+        session.insert(1, "a person kicks.", 2000)  # named by its place in the edited motion, not "sentence 1"
+
+
+def test_edit_refuses_other_methods_and_bad_codes_naming_the_file(generator, motion, tmp_path, capsys):
+    """A blend (or independent) folder is refused as such, before any work; codes.npz with codes the model's
+    codebooks do not have is refused naming the file and the sentence (not a decoder-internal message)."""
+    import dataclasses
+
+    blended = dataclasses.replace(generator.generate(PROMPTS[:2], seed=0), method="blend")
+    folder = write_outputs(blended, tmp_path / "blend", formats=("npy",))
+    out = tmp_path / "never"
+    assert cli.main(["t2lm", "edit", f"--input={folder}", f"--out={out}", "--delete=1", "--formats=npy"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"t2lm edit: error: --input={folder}: only concat motions can be edited, and "
+                   f"{folder / 'segments.json'} records --method=blend (its frames are not one decode of its codes); "
+                   f"generate the motion with --method=concat, the default, to edit it"), err
+    good = write_outputs(motion, tmp_path / "good", formats=("npy",))
+    with np.load(good / "codes.npz") as stored:
+        codes, lengths = stored["codes"].copy(), stored["lengths"]
+    codes[lengths[0] + 3, 1] = 300  # a code of sentence 2 beyond the 256 codes of a book
+    np.savez(good / "codes.npz", codes=codes, lengths=lengths)
+    for formats in ("npy", "gif"):  # with features.npy, and without it (the codes are decoded again)
+        if formats == "gif":
+            (good / "features.npy").unlink()
+        assert cli.main(["t2lm", "edit", f"--input={good}", f"--out={out}", "--replace=1", "--formats=npy"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == (f"t2lm edit: error: {good / 'codes.npz'}: sentence 2: code 300 (step 4, book 2) is not one "
+                       f"of the model's codes 0..255 (another model's codes, or a damaged file?)"), err
+    assert not out.exists()
+
+
+def test_edit_seed_help_and_default_agree(generator, motion, tmp_path, capsys):
+    """`t2lm edit --help` shows no '0' default for --seed: left out, the seed is derived from the motion's."""
+    assert cli.main(["t2lm", "edit", "--help"]) == 0
+    text = capsys.readouterr().out
+    seed_help = " ".join(text.split("  --seed:", 1)[1].split("\n  --", 1)[0].split())
+    assert "default: derived from the motion's" in seed_help and "(default: '0')" not in seed_help
+    assert cli.command_flags("edit")["seed"].default is None and cli.command_flags("generate")["seed"].default == 0

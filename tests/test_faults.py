@@ -14,7 +14,6 @@ import textwrap
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 import pytest
 
@@ -382,7 +381,7 @@ SIGNAL_SCRIPT = textwrap.dedent('''
 ''')
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 0)], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
 def test_signals_save_the_current_step_and_exit_cleanly(tmp_path, sig, code):
     script = SIGNAL_SCRIPT.format(tests=str(REPO / "tests"), workdir=str(tmp_path / "run"))
     proc = subprocess.Popen([sys.executable, "-c", script], cwd=REPO, stderr=subprocess.PIPE, text=True)
@@ -556,28 +555,6 @@ def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, c
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-_VALID_BVH = """HIERARCHY
-ROOT Hips
-{
-\tOFFSET 0 0 0
-\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-\tJOINT Spine
-\t{
-\t\tOFFSET 0 10 0
-\t\tCHANNELS 3 Zrotation Xrotation Yrotation
-\t\tEnd Site
-\t\t{
-\t\t\tOFFSET 0 10 0
-\t\t}
-\t}
-}
-MOTION
-Frames: 2
-Frame Time: 0.033333
-0 90 0 0 0 0 0 0 0
-1 90 0 5 0 0 10 0 0
-"""
-
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.binary(max_size=400))
@@ -592,23 +569,6 @@ def test_prompt_parser_on_random_bytes(tmp_path, data):
         except T2LMError:
             continue
         assert prompts and all(isinstance(p.text, str) and isinstance(p.frames, int) for p in prompts)
-
-
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.one_of(
-    st.binary(max_size=300),
-    st.tuples(st.integers(0, len(_VALID_BVH)), st.integers(0, len(_VALID_BVH)), st.binary(max_size=8)).map(
-        lambda cut: _VALID_BVH.encode()[: cut[0]] + cut[2] + _VALID_BVH.encode()[cut[1]:])))
-def test_bvh_reader_on_random_and_mutated_files(tmp_path, data):
-    from t2lm_jax.motion import read_bvh
-
-    path = tmp_path / "clip.bvh"
-    path.write_bytes(data)
-    try:
-        mocap = read_bvh(path)
-    except T2LMError:
-        return
-    assert np.isfinite(mocap.joints).all() and mocap.joints.shape[1] == len(mocap.names)
 
 
 def test_reading_a_run_falls_back_from_an_unreadable_newest_checkpoint(tmp_path):

@@ -217,6 +217,14 @@ def _run_jobs_in_worker(seed: int, jobs: Sequence[tuple]) -> list:
     return [_run_job(seed, job) for job in jobs]
 
 
+def _leave_stop_signals_to_the_parent() -> None:
+    """Worker initializer: a Ctrl-C in the terminal reaches the whole process group; the parent stops the
+    workers (`generate_all`), so they ignore it instead of printing a KeyboardInterrupt traceback each."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def generate_all(seed: int, jobs: Sequence[tuple], registry: Optional[Registry] = None,
                  progress: bool = False, workers: Optional[int] = None) -> list[GeneratedMotion]:
     """Every job's motion, in the jobs' order. With the default registry and more than PARALLEL_MIN_MOTIONS
@@ -235,11 +243,19 @@ def generate_all(seed: int, jobs: Sequence[tuple], registry: Optional[Registry] 
     chunks = [list(jobs[i:i + chunk]) for i in range(0, len(jobs), chunk)]
     results = [None] * len(chunks)
     context = multiprocessing.get_context("spawn")  # no fork of a process that may hold JAX's threads
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                                  initializer=_leave_stop_signals_to_the_parent)
+    try:
         futures = {pool.submit(_run_jobs_in_worker, seed, part): i for i, part in enumerate(chunks)}
         for future in concurrent.futures.as_completed(futures):
             results[futures[future]] = future.result()
             bar.update(len(chunks[futures[future]]))
+    except BaseException:  # an error or a stop signal: end the workers now instead of waiting for their chunks
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     bar.close()
     return [motion for part in results for motion in part]
 

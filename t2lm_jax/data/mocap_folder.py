@@ -221,7 +221,8 @@ def build_bvh_folder(source: Path, captions: Path, out: Path, mirror: bool = Tru
     out = check_output_folder(out, overwrite, "--out")
     shortest = hml.default_min_motion_len(22)
     motions, rows, failed, notes = {}, [], [], []
-    for path in tqdm(files, desc="bvh files", disable=not progress):
+    # The bar is drawn on a terminal only and cleared when done, so a failure's one line stands alone.
+    for path in tqdm(files, desc="bvh files", disable=None if progress else True, leave=False):
         motion_id = path.stem
         if motion_id not in caption_table:
             failed.append((path.name, f"no caption for ID {motion_id!r} in {captions}"))

@@ -211,6 +211,11 @@ def _parse_float(tokens: _Tokens, what: str) -> float:
     return value
 
 
+# Frame Times outside [MIN_FRAME_TIME, MAX_FRAME_TIME] seconds are refused: 10000 to 1 frames per second covers
+# every capture rate (24-480 fps) with room to spare; beyond them fps overflows (a denormal Frame Time) or a
+# resampling to 20 fps would allocate 20 frames per second of a clip whose frames are hours apart.
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-4, 1.0
+
 # Deeper nesting than this is refused (real skeletons are a few dozen joints deep; the parser recurses per level).
 MAX_HIERARCHY_DEPTH = 256
 
@@ -361,7 +366,7 @@ def _read_text(path: Union[str, os.PathLike]) -> str:
     if os.path.isdir(path):
         raise T2LMError(f"{path}: is a directory, not a BVH file")
     try:
-        with open(path, "r", encoding="utf-8", errors="replace") as handle:
+        with open(path, "r", encoding="utf-8-sig", errors="replace") as handle:  # a BOM (Windows tools) is dropped
             return handle.read()
     except OSError as err:
         raise T2LMError(f"{path}: cannot read BVH file ({err.strerror})") from None
@@ -372,9 +377,11 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
 
     Raises T2LMError (naming the file and line) for a missing file, a broken hierarchy, a missing
     or malformed MOTION header, a frame line with the wrong number of values or a non-numeric
-    value, or a non-positive Frame Time. A `Frames:` count that differs from the frame lines present
-    (real exporters write one too many or too few) is a `BvhWarning` naming the file and line; the lines
-    are used. CRLF line ends, tabs, blank lines and OFFSET values over several lines are read as such.
+    value, or a Frame Time outside [MIN_FRAME_TIME, MAX_FRAME_TIME] seconds. A `Frames:` count that
+    differs from the frame lines present (real exporters write one too many or too few) is a
+    `BvhWarning` naming the file and line, given once the file has been read; the lines are used (the
+    count is never allocated). CRLF line ends, tabs, blank lines and OFFSET values over several lines
+    are read as such.
     """
     path = os.fspath(path)
     lines = _read_text(path).splitlines()
@@ -413,7 +420,7 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
     frames_text, frames_line = next_header("Frames:", r"Frames\s*:\s*(\S+)")
     if not re.fullmatch(r"\d+", frames_text):
         raise T2LMError(f"{path}: line {frames_line}: bad frame count {frames_text!r}")
-    num_frames = int(frames_text)
+    declared_frames = frames_text.lstrip("0") or "0"  # compared as text: int() refuses 4301+ digits
     time_text, time_line = next_header("Frame Time:", r"Frame\s+Time\s*:\s*(\S+)")
     try:
         frame_time = float(time_text)
@@ -421,6 +428,9 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
         raise T2LMError(f"{path}: line {time_line}: Frame Time {time_text!r} is not a number") from None
     if not (math.isfinite(frame_time) and frame_time > 0):
         raise T2LMError(f"{path}: line {time_line}: Frame Time must be positive, got {time_text}")
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise T2LMError(f"{path}: line {time_line}: Frame Time {time_text} s is not that of motion capture "
+                        f"(between {MIN_FRAME_TIME:g} s and {MAX_FRAME_TIME:g} s: 1 to 10000 frames per second)")
 
     num_channels = skeleton.num_channels
     frame_lines = [(i + 1, lines[i]) for i in range(cursor, len(lines)) if lines[i].strip()]
@@ -429,10 +439,7 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
         if len(row) != num_channels:
             raise T2LMError(f"{path}: line {lineno}: frame has {len(row)} values, the hierarchy "
                             f"declares {num_channels} channels")
-    if len(rows) != num_frames:
-        warnings.warn(f"{path}: line {frames_line}: header says Frames: {num_frames} but {len(rows)} frame "
-                      f"lines follow; using the {len(rows)} lines", BvhWarning, stacklevel=2)
-        num_frames = len(rows)
+    num_frames = len(rows)
     try:
         motion = np.array(rows, dtype=np.float64).reshape(num_frames, num_channels)
     except ValueError:
@@ -447,6 +454,10 @@ def parse_bvh(path: Union[str, os.PathLike]) -> BvhFile:
     if not np.all(np.isfinite(motion)):
         frame, column = np.argwhere(~np.isfinite(motion))[0]
         raise T2LMError(f"{path}: line {frame_lines[frame][0]}: value {column + 1} is not finite")
+    if declared_frames != str(num_frames) and num_frames:  # warned once the file is read (no frames: an error)
+        shown = declared_frames if len(declared_frames) <= 20 else f"a {len(declared_frames)}-digit number"
+        warnings.warn(f"{path}: line {frames_line}: header says Frames: {shown} but {num_frames} frame "
+                      f"lines follow; using the {num_frames} lines", BvhWarning, stacklevel=2)
     return BvhFile(skeleton=skeleton, motion=motion, frame_time=frame_time, path=path)
 
 

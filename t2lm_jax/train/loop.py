@@ -36,6 +36,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped, first_line
+from t2lm_jax.interrupts import handled_by_caller
 from t2lm_jax.train.checkpoint import CHECKPOINT_SUBDIR, Checkpointer, read_saved_config
 from t2lm_jax.train.distributed import any_process, is_primary, sync
 from t2lm_jax.train.logging import MetricsWriter
@@ -108,6 +109,8 @@ class _StopRequests:
 
     def __enter__(self) -> "_StopRequests":
         if threading.current_thread() is threading.main_thread():
+            self._caller = handled_by_caller()  # the CLI's stop watchdog leaves the run to these handlers
+            self._caller.__enter__()
             for number in (signal.SIGINT, signal.SIGTERM):
                 self._previous[number] = signal.signal(number, self._handle)
         return self
@@ -115,6 +118,8 @@ class _StopRequests:
     def __exit__(self, *exc) -> None:
         for number, handler in self._previous.items():
             signal.signal(number, handler)
+        if self._previous:
+            self._caller.__exit__(None, None, None)
 
 
 def check_resumable(workdir: str | os.PathLike, config: Any) -> None:

@@ -28,6 +28,7 @@ def train_and_evaluate(config, workdir: str | os.PathLike) -> Any:
     before minutes of data loading."""
     stage = config.get("stage")
     if stage not in STAGE_MODULES:
-        raise T2LMError(f"--config: unknown stage {stage!r} (known: {', '.join(STAGE_MODULES)})")
+        raise T2LMError(f"--config.stage={stage!r}: unknown stage (the config file's stage must be one of "
+                        f"{', '.join(STAGE_MODULES)})")
     check_resumable(workdir, config)
     return importlib.import_module(STAGE_MODULES[stage]).train_and_evaluate(config, workdir)

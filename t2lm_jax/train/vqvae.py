@@ -168,6 +168,11 @@ def train_and_evaluate(config, workdir: str | Path) -> Any:
     train_set = HumanML3DDataset(config.data.root, split=config.data.train_split, normalize=True)
     val_set = HumanML3DDataset(config.data.root, split=config.data.val_split, normalize=True)
     window = config.data.window
+    for split, dataset in ((config.data.train_split, train_set), (config.data.val_split, val_set)):
+        longest = max((len(motion) for motion in dataset.motions.values()), default=0)
+        if longest < window:
+            raise T2LMError(f"--config.data.window={window}: no motion of {config.data.root} ({split} split) has "
+                            f"that many frames (the longest has {longest}); lower --config.data.window")
     train_windows = MotionWindows.from_dataset(train_set, window=window)
     val_windows = MotionWindows(list(val_set.motions.values()), train_set.mean, train_set.std,
                                 list(val_set.motions), window)
