@@ -389,3 +389,36 @@ def test_prepare_of_unreadable_files_prints_one_line_and_no_progress_bar(tmp_pat
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "\r" not in err, err
     assert err.startswith(f"t2lm prepare: error: --input={source}: none of the 1 BVH files could be written"), err
+
+
+def test_prepare_of_a_capture_with_constant_features_writes_a_dataset_its_readers_accept(tmp_path, capsys):
+    """A capture of one pose carried straight forward at a constant speed has constant feature groups: their
+    std is written as 1.0 with one warning line naming them (was: Std.npy entries of 0, refused by info and
+    train)."""
+    from motion_fixtures import synthetic_clip
+    from t2lm_jax import cli
+    from t2lm_jax.data.humanml3d import HumanML3DDataset, read_mean_std
+    from t2lm_jax.motion.bvh_export import write_t2m_bvh
+    from t2lm_jax.motion.representation import FeatureLayout
+
+    pose = synthetic_clip(3, num_frames=2, turn=0.0)[0]
+    frames = 80
+    joints = pose[None] + np.linspace(0.0, 2.0, frames)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    source = tmp_path / "takes"
+    source.mkdir()
+    write_t2m_bvh(source / "glide.bvh", joints.astype(np.float32), fps=20.0)
+    captions = tmp_path / "captions.txt"
+    captions.write_text("glide#a person glides forward.\n")
+    out = tmp_path / "data"
+    code = cli.main(["t2lm", "prepare", "--source=bvh", f"--input={source}", f"--captions={captions}",
+                     f"--out={out}", "--mirror=false"])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    warnings_printed = [line for line in printed.out.splitlines() if line.startswith("warning: Std.npy")]
+    assert len(warnings_printed) == 1 and "root_height" in warnings_printed[0], printed.out
+    _, std = read_mean_std(out)
+    assert np.all(std > 0)
+    for name, group in FeatureLayout(22).groups().items():  # the groups named, and only they, are 1.0
+        assert (name in warnings_printed[0]) == bool(np.all(std[group] == 1.0)), name
+    HumanML3DDataset(out, split="all")
+    assert cli.main(["t2lm", "info", f"--data={out}", "--split=all"]) == 0, capsys.readouterr().err

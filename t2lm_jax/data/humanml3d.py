@@ -419,9 +419,24 @@ def write_motion(
         _atomic_save_npy(joints_path(root, motion_id), joints.astype(np.float32))
 
 
+# A std group whose average is below this never varies in the data (a capture without root rotation, a motion
+# that never leaves the floor): it is written as 1.0 (`compute_mean_std`).
+STD_FLOOR = 1e-6
+
+
+class ConstantFeatureWarning(UserWarning):
+    """`compute_mean_std` wrote 1.0 for the std of feature groups that never vary in the data."""
+
+
 def compute_mean_std(motions: Iterable[np.ndarray], joints_num: int = 22) -> tuple[np.ndarray, np.ndarray]:
     """HumanML3D's cal_mean_variance: mean and std over all frames of all motions, each std group
-    (`FeatureLayout.groups`) then replaced by its average. Returns float32 [D] arrays."""
+    (`FeatureLayout.groups`) then replaced by its average. Returns float32 [D] arrays.
+
+    A group whose std is below STD_FLOOR (the feature is constant in every motion: HumanML3D's own data has none)
+    gets std 1.0 instead, with one `ConstantFeatureWarning` naming the groups: normalised, a constant feature is
+    0 whatever it is divided by, and 1.0 keeps a motion that does vary it (a generated one) finite, where 0
+    would divide by zero and a tiny std would blow it up. The training and evaluation readers refuse a Std.npy
+    entry <= 0."""
     dim = _feature_dim(joints_num)
     count = 0
     total = np.zeros(dim, np.float64)
@@ -438,8 +453,18 @@ def compute_mean_std(motions: Iterable[np.ndarray], joints_num: int = 22) -> tup
     for motion in chunks:
         sq += np.square(motion.astype(np.float64) - mean).sum(axis=0)
     std = np.sqrt(sq / count)
-    for group in FeatureLayout(joints_num).groups().values():
+    constant = []
+    for name, group in FeatureLayout(joints_num).groups().items():
         std[group] = std[group].mean()
+        if not std[group][0] >= STD_FLOOR:
+            std[group] = 1.0
+            constant.append(name)
+    if constant:
+        import warnings
+
+        warnings.warn(f"Std.npy: the feature group{'s' if len(constant) > 1 else ''} {', '.join(constant)} never "
+                      f"var{'y' if len(constant) > 1 else 'ies'} in these motions (std < {STD_FLOOR:g}); written as "
+                      f"1.0", ConstantFeatureWarning, stacklevel=2)
     return mean.astype(np.float32), std.astype(np.float32)
 
 

@@ -251,5 +251,13 @@ def build_bvh_folder(source: Path, captions: Path, out: Path, mirror: bool = Tru
     if not motions:
         reasons = "; ".join(f"{name}: {why}" for name, why in failed[:5])
         raise T2LMError(f"--input={source}: none of the {len(files)} BVH files could be written ({reasons})")
-    root = hml.write_folder(out, motions, _bvh_splits(list(motions)), overwrite=overwrite)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", hml.ConstantFeatureWarning)
+        root = hml.write_folder(out, motions, _bvh_splits(list(motions)), overwrite=overwrite)
+    for caught_warning in caught:
+        if issubclass(caught_warning.category, hml.ConstantFeatureWarning):
+            notes.append(str(caught_warning.message))
+        else:  # not ours to summarise: shown as it would have been
+            warnings.showwarning(caught_warning.message, caught_warning.category, caught_warning.filename,
+                                 caught_warning.lineno)
     return BvhFolderSummary(Path(root), tuple(rows), time.perf_counter() - start, tuple(failed), tuple(notes))
