@@ -1,5 +1,7 @@
 """How many examples a fuzz (property) test tries: a few hundred under the `ci` hypothesis profile (the
-default, tests/conftest.py), T2LM_FUZZ_EXAMPLES (default 10,000) under `long` (experiments/fuzz.py)."""
+default, tests/conftest.py); under `long` (experiments/fuzz.py), T2LM_FUZZ_EXAMPLES (default 10,000) for a test
+of a reader function and T2LM_FUZZ_COMMAND_EXAMPLES (default 500) for one that runs a whole command per
+example (model loading, sampling, writing: a second or so each), whose readers the reader tests cover."""
 
 from __future__ import annotations
 
@@ -8,17 +10,21 @@ import os
 from hypothesis import settings
 
 
-def fuzz_examples(ci_examples: int) -> int:
-    """Examples for one fuzz test: `ci_examples` under the ci profile, T2LM_FUZZ_EXAMPLES (default 10,000)
-    under the long one."""
+def fuzz_examples(ci_examples: int, whole_command: bool = False) -> int:
+    """Examples for one fuzz test: `ci_examples` under the ci profile; under the long one T2LM_FUZZ_EXAMPLES
+    (default 10,000), or T2LM_FUZZ_COMMAND_EXAMPLES (default 500) for a test that runs a whole command per
+    example (`whole_command`)."""
     if settings.default is settings.get_profile("long"):
+        if whole_command:
+            return int(os.environ.get("T2LM_FUZZ_COMMAND_EXAMPLES", "500"))
         return int(os.environ.get("T2LM_FUZZ_EXAMPLES", "10000"))
     return ci_examples
 
 
-def fuzz_settings(ci_examples: int):
-    """The settings decorator of a fuzz test: `fuzz_examples(ci_examples)` examples on the active profile."""
-    return settings(max_examples=fuzz_examples(ci_examples))
+def fuzz_settings(ci_examples: int, whole_command: bool = False):
+    """The settings decorator of a fuzz test: `fuzz_examples(ci_examples, whole_command)` examples on the active
+    profile."""
+    return settings(max_examples=fuzz_examples(ci_examples, whole_command))
 
 
 def tree_digest(paths) -> dict[str, str]:

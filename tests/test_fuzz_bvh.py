@@ -264,7 +264,7 @@ def _fresh(tmp_path: Path) -> Path:
     return Path(tempfile.mkdtemp(dir=tmp_path))
 
 
-@fuzz_settings(60)
+@fuzz_settings(60, whole_command=True)
 @given(data=BODY_BVH, command=st.sampled_from(["render", "info"]))
 def test_render_and_info_of_a_bvh_file(tmp_path, data, command):
     folder = _fresh(tmp_path)
@@ -283,7 +283,7 @@ def test_render_and_info_of_a_bvh_file(tmp_path, data, command):
         event(f"info exit {code}")
 
 
-@fuzz_settings(12)
+@fuzz_settings(12, whole_command=True)
 @given(takes=st.lists(BODY_BVH, min_size=1, max_size=2))
 def test_prepare_from_bvh_files(tmp_path, takes):
     folder = _fresh(tmp_path)

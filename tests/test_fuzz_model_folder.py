@@ -246,7 +246,7 @@ def test_load_model_on_random_bytes(tmp_path, files):
     check_load_model(write_folder(tmp_path, files))
 
 
-@fuzz_settings(25)
+@fuzz_settings(25, whole_command=True)
 @given(files=mutated_model())
 def test_generate_with_a_damaged_model_folder(tmp_path, files):
     folder = write_folder(tmp_path, files.files)

@@ -307,7 +307,7 @@ def command_files(draw) -> tuple[str, bytes]:
     return ".txt", "\n".join(lines).encode()
 
 
-@fuzz_settings(20)
+@fuzz_settings(20, whole_command=True)
 @given(case=command_files())
 def test_generate_on_fuzzed_prompts_files(tmp_path_factory, case):
     suffix, data = case
