@@ -123,6 +123,8 @@ def cmd_info(flag_values: flags.FlagValues) -> None:
 
 def _motion_info(folder: Path) -> None:
     """`t2lm info --input=DIR`: the sentences of a generate / edit folder and how it was made."""
+    import json
+
     from t2lm_jax.files import read_json
     from t2lm_jax.generate import DEMO_MODEL_DIR
     from t2lm_jax.models.bundle import model_fingerprint
@@ -134,6 +136,10 @@ def _motion_info(folder: Path) -> None:
     if not path.is_file():
         raise T2LMError(f"--input={folder}: no segments.json (a folder written by `t2lm generate`?)")
     summary = read_json(path, "segments file")
+    try:  # what is printed must be text a console takes: JSON's \u escapes can write lone surrogates
+        json.dumps(summary, ensure_ascii=False).encode("utf-8")
+    except UnicodeEncodeError as error:
+        raise T2LMError(f"{path}: not valid Unicode ({error.reason})") from None
     try:
         segments = [(str(s["text"]), int(s["start"]), int(s["end"]), int(s["requested_frames"]), int(s["frames"]))
                     for s in summary["segments"]]
@@ -141,7 +147,7 @@ def _motion_info(folder: Path) -> None:
         fps = float(summary.get("fps", 20))
         sampling = dict(summary.get("sampling") or {})
         fingerprint = str(summary.get("model_fingerprint", ""))
-    except (KeyError, TypeError, ValueError, AttributeError) as error:
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as error:
         raise T2LMError(f"{path}: not a generate summary ({type(error).__name__}: {error})") from None
     if not fps > 0:
         raise T2LMError(f"{path}: fps must be positive, got {fps:g}")
@@ -419,8 +425,9 @@ def _check_editable(source: Path) -> None:
         return
     method = read_json(summary_path, "segments file").get("method", "concat")
     if method != "concat":
+        shown = method if isinstance(method, str) and method.isprintable() else repr(method)
         raise T2LMError(f"--input={source}: only concat motions can be edited, and {summary_path} records "
-                        f"--method={method} (its frames are not one decode of its codes); generate the motion with "
+                        f"--method={shown} (its frames are not one decode of its codes); generate the motion with "
                         f"--method=concat, the default, to edit it")
 
 

@@ -244,6 +244,14 @@ def check_input_file(path: str | os.PathLike, what: str) -> Path:
     return path
 
 
+def stored_text(value) -> str:
+    """A sentence's text as segments.json holds it, as str; UnicodeEncodeError (a ValueError) for one that is not
+    valid Unicode (a lone surrogate, which JSON's \\u escapes can write), which no print or file write takes."""
+    text = str(value)
+    text.encode("utf-8")
+    return text
+
+
 def read_json(path: str | os.PathLike, what: str, kind: type | None = dict):
     """The JSON value in `path`; T2LMError "`what` PATH cannot be read: ..." when unreadable or not JSON, and
     "... is not a JSON object/list" when `kind` (dict, list; None: anything) does not match."""
@@ -257,11 +265,43 @@ def read_json(path: str | os.PathLike, what: str, kind: type | None = dict):
     return value
 
 
-def read_npy(path: str | os.PathLike, what: str):
-    """The array in the .npy file `path` (no pickles); T2LMError "`what` PATH cannot be read: ..." otherwise."""
-    import numpy as np
+def load_npy(path: str | os.PathLike):
+    """The array in the .npy file `path`, read without pickles and without trusting the header: a file that is
+    not a .npy file (random bytes, a pickle, a zip / .npz), holds Python objects, or is shorter than its header's
+    shape says raises ValueError before any memory is allocated for it (np.load raises MemoryError,
+    OverflowError or zipfile.BadZipFile for some of these). OSErrors of the file system propagate."""
+    import math
 
+    import numpy as np
+    from numpy.lib import format as npy_format
+
+    with open(path, "rb") as stream:
+        version = npy_format.read_magic(stream)  # ValueError for anything but a .npy file
+        if version not in ((1, 0), (2, 0)):
+            raise ValueError(f"unsupported .npy format version {version[0]}.{version[1]}")
+        read_header = npy_format.read_array_header_1_0 if version == (1, 0) else npy_format.read_array_header_2_0
+        try:
+            shape, _, dtype = read_header(stream)
+        except Exception as error:  # numpy's header parser lets tokenize.TokenError and others through
+            reason = " ".join(str(error).split())  # numpy's messages may span lines
+            raise ValueError(reason if isinstance(error, ValueError) else
+                             f"the .npy header cannot be parsed ({type(error).__name__}: {reason})") from None
+        if dtype.hasobject:
+            raise ValueError(f"the array holds Python objects (dtype {dtype}), which are not read")
+        if not all(0 <= size < 2**62 for size in shape):
+            raise ValueError(f"the header's shape {shape} is not an array shape")
+        needed = math.prod(shape) * dtype.itemsize
+        present = os.fstat(stream.fileno()).st_size - stream.tell()
+        if needed > present:
+            raise ValueError(f"the header's shape {shape} of {dtype} needs {needed} bytes of data, the file has "
+                             f"{present} (a truncated file?)")
+    return np.load(path, allow_pickle=False)  # a .npy file whose data is all there
+
+
+def read_npy(path: str | os.PathLike, what: str):
+    """The array in the .npy file `path` (`load_npy`: no pickles); T2LMError "`what` PATH cannot be read: ..."
+    otherwise."""
     try:
-        return np.load(path, allow_pickle=False)
+        return load_npy(path)
     except (OSError, ValueError, EOFError) as error:
         raise T2LMError(f"{what} {path} cannot be read: {error}") from None

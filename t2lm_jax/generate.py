@@ -460,7 +460,8 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
     """The GeneratedMotion of a folder `write_outputs` wrote (segments.json, codes.npz, features.npy). Without
     features.npy (another --formats) the features are decoded again from the codes by `generator`'s decoder
     (method concat); T2LMError naming the file for anything missing or inconsistent."""
-    from t2lm_jax.files import read_json
+    from t2lm_jax.errors import first_line
+    from t2lm_jax.files import read_json, read_npy, stored_text
 
     folder = Path(folder)
     summary_path, codes_path = folder / "segments.json", folder / CODES_FILE
@@ -469,26 +470,66 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
             raise T2LMError(f"{folder}: {path.name} is missing (a folder written by `t2lm generate`?)")
     summary = read_json(summary_path, "segments file")
     try:
-        segments = [Segment(str(s["text"]), int(s["start"]), int(s["end"]), int(s["requested_frames"]),
+        segments = [Segment(stored_text(s["text"]), int(s["start"]), int(s["end"]), int(s["requested_frames"]),
                             int(s["frames"])) for s in summary["segments"]]
+        unknown = sorted(set(summary["sampling"]) - set(SamplingConfig.__dataclass_fields__))
+        if unknown:
+            raise TypeError(f"unknown sampling keys {unknown}")
         sampling = SamplingConfig(**summary["sampling"])
         method, seed = str(summary["method"]), int(summary["seed"])
-    except (KeyError, TypeError, ValueError) as error:
+        boundaries = summary.get("boundaries", [])
+        if not isinstance(boundaries, list):
+            raise TypeError(f"boundaries must be a list, got a JSON {_json_kind(boundaries)}")
+    except (KeyError, TypeError, ValueError, OverflowError) as error:
         raise T2LMError(f"{summary_path}: not a generate summary ({type(error).__name__}: {error})") from None
+    if not segments:
+        raise T2LMError(f"{summary_path}: no sentences")
+    for number, segment in enumerate(segments, start=1):
+        if segment.frames < 1:
+            raise T2LMError(f"{summary_path}: sentence {number} has {segment.frames} frames")
     try:
-        with np.load(codes_path) as stored:
-            joined, lengths = np.asarray(stored["codes"], np.int32), np.asarray(stored["lengths"], np.int64)
-    except (OSError, ValueError, KeyError) as error:
-        raise T2LMError(f"{codes_path}: cannot be read ({error})") from None
-    if len(lengths) != len(segments) or int(lengths.sum()) != len(joined) or joined.ndim != 2:
-        raise T2LMError(f"{codes_path}: {len(lengths)} code sequences of {int(lengths.sum())} steps "
+        stored = np.load(codes_path, allow_pickle=False)
+        if not isinstance(stored, np.lib.npyio.NpzFile):
+            raise ValueError("an .npy array, not an .npz archive of `codes` and `lengths`")
+        with stored:
+            joined, lengths = stored["codes"], stored["lengths"]
+    except Exception as error:  # a damaged archive fails in numpy or zipfile (BadZipFile, EOFError, ...)
+        raise T2LMError(f"{codes_path}: cannot be read ({first_line(error)})") from None
+    if joined.dtype.kind not in "iu" or lengths.dtype.kind not in "iu":
+        raise T2LMError(f"{codes_path}: codes and lengths must be integer arrays, got {joined.dtype} and "
+                        f"{lengths.dtype}")
+    if joined.ndim != 2 or lengths.ndim != 1:
+        raise T2LMError(f"{codes_path}: codes must be [steps, books] and lengths [sentences], got shapes "
+                        f"{tuple(joined.shape)} and {tuple(lengths.shape)}")
+    steps = [int(n) for n in lengths]
+    if len(steps) != len(segments) or sum(steps) != len(joined):
+        raise T2LMError(f"{codes_path}: {len(steps)} code sequences of {sum(steps)} steps "
                         f"({tuple(joined.shape)}) do not match the {len(segments)} sentences of {summary_path}")
-    codes = np.split(joined, np.cumsum(lengths)[:-1])
+    if min(steps) < 1:
+        raise T2LMError(f"{codes_path}: sentence {steps.index(min(steps)) + 1} has {min(steps)} code steps")
+    codes = np.split(joined, np.cumsum(steps)[:-1])
     if generator is not None:
         check_stored_codes(codes, generator.model.decoder, codes_path)
+        step = generator.model.frames_per_code
+        for number, (segment, sentence) in enumerate(zip(segments, codes), start=1):
+            if segment.frames != len(sentence) * step:
+                raise T2LMError(f"{summary_path}: sentence {number} has {segment.frames} frames, its "
+                                f"{len(sentence)} code steps in {codes_path} make {len(sentence) * step}")
+    elif joined.size and not (0 <= joined.min() and joined.max() <= np.iinfo(np.int32).max):
+        raise T2LMError(f"{codes_path}: codes must be integers in 0..{np.iinfo(np.int32).max}")
+    codes = [sentence.astype(np.int32) for sentence in codes]
     features_path = folder / "features.npy"
     if features_path.is_file():
-        features = np.load(features_path).astype(np.float32, copy=False)
+        features = read_npy(features_path, "features file")
+        dims = (generator.model.decoder.config.input_dim,) if generator is not None else (263, 251)
+        if not np.issubdtype(features.dtype, np.floating) or features.ndim != 2 or features.shape[1] not in dims:
+            raise T2LMError(f"{features_path}: HumanML3D features must be float [frames, "
+                            f"{' or '.join(map(str, dims))}], got {features.dtype} {tuple(features.shape)}")
+        with np.errstate(over="ignore"):  # a float64 beyond float32's range becomes inf: refused as such
+            features = features.astype(np.float32, copy=False)
+        if not np.isfinite(features).all():
+            bad = np.argwhere(~np.isfinite(features))[0]
+            raise T2LMError(f"{features_path}: frame {int(bad[0])}, channel {int(bad[1])} is not a finite float32")
     elif generator is not None:
         features, _ = generator.model.decoder.decode(codes, "concat")
     else:
@@ -499,4 +540,4 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
     joints_num = (features.shape[1] + 1) // 12
     joints = np.asarray(features_to_joints(features, joints_num=joints_num), np.float32)
     return GeneratedMotion(features, joints, codes, segments, method, seed, sampling,
-                           str(summary.get("model_fingerprint", "")), tuple(summary.get("boundaries", ())))
+                           str(summary.get("model_fingerprint", "")), tuple(boundaries))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from t2lm_jax.data import humanml3d as hml
+from t2lm_jax.data.captions import MIRROR_WORD_PAIRS
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import MANIFEST
 from t2lm_jax.motion.representation import FeatureLayout
@@ -161,7 +162,7 @@ def test_mirrored_captions_swap_every_side_word():
     # Words that merely contain a side word are left alone; so are captions without one.
     plain = hml.Caption("a person writes brightly and cleftly", ("a/DET", "person/NOUN", "write/VERB", "brightly/ADV"))
     assert plain.mirrored() == plain
-    pairs = dict(hml.MIRROR_WORD_PAIRS)
+    pairs = dict(MIRROR_WORD_PAIRS)
     assert pairs["left"] == "right" and pairs["clockwise"] == "counterclockwise" and pairs["leftward"] == "rightward"
 
 

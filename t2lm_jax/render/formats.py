@@ -16,6 +16,7 @@ generate` (its joints.npy and segments.json), or a .bvh file (`read_bvh`, then `
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from pathlib import Path
 from typing import Optional, Sequence
@@ -108,7 +109,7 @@ def _joints_of_features(features: np.ndarray, where: str) -> np.ndarray:
 def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput:
     """The motion at `path` (see the module doc); `fps` is that of an .npy input. T2LMError naming the file for
     anything it cannot read."""
-    from t2lm_jax.files import read_json, read_npy
+    from t2lm_jax.files import read_json, read_npy, stored_text
     from t2lm_jax.motion.mocap import check_finite
 
     path = Path(path)
@@ -119,14 +120,32 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
         if (path / "segments.json").is_file():
             summary = read_json(path / "segments.json", "segments file")
             try:
-                segments = tuple((str(s["text"]), int(s["start"]), int(s["end"])) for s in summary["segments"])
+                segments = tuple((stored_text(s["text"]), int(s["start"]), int(s["end"])) for s in summary["segments"])
                 rate = float(summary.get("fps", fps))
-            except (KeyError, TypeError, ValueError):
+            except (KeyError, TypeError, ValueError, OverflowError):
                 raise T2LMError(f"{path / 'segments.json'}: expected {{'fps', 'segments': [{{text, start, end}}]}}") \
                     from None
-        joints = read_npy(path / "joints.npy", "joints file")
-        features = read_npy(path / "features.npy", "features file") if (path / "features.npy").is_file() else None
-        return MotionInput(_checked_joints(joints, path / "joints.npy"), features, rate, segments)
+            if not (math.isfinite(rate) and rate > 0):
+                raise T2LMError(f"{path / 'segments.json'}: fps must be a positive number, got {rate:g}")
+        joints = _checked_joints(read_npy(path / "joints.npy", "joints file"), path / "joints.npy")
+        previous_end = 0  # the captions' rules (render.stick): in order, each a non-empty range of the frames
+        for number, (_, start, end) in enumerate(segments, start=1):
+            if not previous_end <= start < end <= len(joints):
+                raise T2LMError(f"{path / 'segments.json'}: sentence {number}: frames {start}-{end} must be a range "
+                                f"within the {len(joints)} frames of {path / 'joints.npy'}, from the previous "
+                                f"sentence's end ({previous_end}) on")
+            previous_end = end
+        features = None
+        if (path / "features.npy").is_file():
+            features = read_npy(path / "features.npy", "features file")
+            dims = {22: 263, 21: 251}[joints.shape[1]]
+            if not np.issubdtype(features.dtype, np.floating) or features.shape != (len(joints), dims):
+                raise T2LMError(f"{path / 'features.npy'}: expected float features [{len(joints)}, {dims}] (the frames "
+                                f"of joints.npy), got {features.dtype} {features.shape}")
+            with np.errstate(over="ignore"):  # a float64 beyond float32's range becomes inf: refused as such
+                features = features.astype(np.float32)
+            check_finite(features, str(path / "features.npy"))
+        return MotionInput(joints, features, rate, segments)
     if not path.is_file():
         raise T2LMError(f"{path}: no such file or folder")
     if path.suffix.lower() == ".bvh":
@@ -156,11 +175,15 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
 
 def _checked_joints(joints: np.ndarray, path) -> np.ndarray:
     joints = np.asarray(joints)
+    if not np.issubdtype(joints.dtype, np.floating):
+        raise T2LMError(f"{path}: expected a float array, got {joints.dtype}")
     if joints.ndim != 3 or joints.shape[2] != 3 or joints.shape[1] not in (21, 22) or len(joints) < 1:
         raise T2LMError(f"{path}: joints must be [T, 22, 3] (T2M) or [T, 21, 3] (KIT), got {joints.shape}")
+    with np.errstate(over="ignore"):  # a float64 beyond float32's range becomes inf: refused as such
+        joints = joints.astype(np.float32)
     if not np.all(np.isfinite(joints)):
         raise T2LMError(f"{path}: joints hold NaN or infinite values")
-    return joints.astype(np.float32)
+    return joints
 
 
 __all__ = ["DEFAULT_FORMATS", "MotionInput", "read_motion_input", "FORMATS", "FORMAT_FILES", "check_formats", "write_motion_files"]
