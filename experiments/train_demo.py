@@ -26,7 +26,7 @@ sys.path.insert(0, str(REPO))
 
 from t2lm_jax.configs import t2m as t2m_configs  # noqa: E402
 from t2lm_jax.configs import vqvae as vqvae_configs  # noqa: E402
-from t2lm_jax.errors import T2LMError  # noqa: E402
+from t2lm_jax.errors import T2LMError, TrainingStopped  # noqa: E402
 from t2lm_jax.eval.text_following import (  # noqa: E402
     corpus_caption_clashes,
     load_prompt_streams,
@@ -179,3 +179,6 @@ if __name__ == "__main__":
     except T2LMError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+    except TrainingStopped as stop:  # SIGTERM / Ctrl-C: the step is saved, the same command resumes
+        print(f"{stop}; run the same command again to resume", file=sys.stderr)
+        sys.exit(stop.exit_code)
