@@ -27,6 +27,18 @@ def fuzz_settings(ci_examples: int, whole_command: bool = False):
     return settings(max_examples=fuzz_examples(ci_examples, whole_command))
 
 
+def json_paths(value, prefix=()):
+    """Every key path of a JSON value (dicts and lists)."""
+    paths = [prefix]
+    if isinstance(value, dict):
+        for key, item in value.items():
+            paths += json_paths(item, prefix + (key,))
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            paths += json_paths(item, prefix + (index,))
+    return paths
+
+
 def tree_digest(paths) -> dict[str, str]:
     """SHA-256 of every file under `paths` (files or folders), keyed by path: to show an input unchanged."""
     import hashlib

@@ -39,7 +39,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings, mutated_bytes, run_command_checked, tree_digest
+from fuzzing import fuzz_settings, json_paths, mutated_bytes, run_command_checked, tree_digest
 from t2lm_jax.errors import T2LMError
 
 SEGMENTS, CODES, JOINTS, FEATURES = "segments.json", "codes.npz", "joints.npy", "features.npy"
@@ -140,18 +140,6 @@ ODD_VALUES = st.one_of(
     st.integers(-100, 300), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8))
 
 
-def _paths(value, prefix=()):
-    """Every key path of a JSON value (dicts and lists)."""
-    paths = [prefix]
-    if isinstance(value, dict):
-        for key, item in value.items():
-            paths += _paths(item, prefix + (key,))
-    elif isinstance(value, list):
-        for index, item in enumerate(value):
-            paths += _paths(item, prefix + (index,))
-    return paths
-
-
 def _at(value, path):
     for key in path:
         value = value[key]
@@ -213,7 +201,7 @@ def summary_mutation(draw) -> tuple[dict, str]:
             value["edits"] = draw(st.one_of(ODD_VALUES, st.lists(ODD_VALUES, max_size=4)))
             labels.append(f"edits = {value['edits']!r:.60}")
         else:
-            path = draw(st.sampled_from(_paths(value)))
+            path = draw(st.sampled_from(json_paths(value)))
             where = ".".join(map(str, path)) or "(document)"
             if not path:
                 if kind == "replace":

@@ -24,7 +24,7 @@ import numpy as np
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings, mutated_bytes, run_command_checked
+from fuzzing import fuzz_settings, json_paths, mutated_bytes, run_command_checked
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models.bundle import MODEL_FILE, QUALITY_FILE, TEXT2CODE_FILE, VQVAE_FILE, load_model
 
@@ -57,25 +57,13 @@ ODD_VALUES = st.one_of(
     st.integers(-10, 600), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8))
 
 
-def _paths(value, prefix=()):
-    """Every key path of a JSON value (dicts and lists)."""
-    paths = [prefix]
-    if isinstance(value, dict):
-        for key, item in value.items():
-            paths += _paths(item, prefix + (key,))
-    elif isinstance(value, list):
-        for index, item in enumerate(value):
-            paths += _paths(item, prefix + (index,))
-    return paths
-
-
 @st.composite
 def json_mutation(draw, value):
     """(`value` (a parsed JSON document) with 1-3 changes: a value replaced, a key deleted, a key added, the
     changes as text)."""
     value, labels = copy.deepcopy(value), []
     for _ in range(draw(st.integers(1, 3))):
-        paths = _paths(value)
+        paths = json_paths(value)
         path = draw(st.sampled_from(paths))
         kind = draw(st.sampled_from(["replace", "replace", "delete", "add"]))
         where = ".".join(map(str, path)) or "(document)"
