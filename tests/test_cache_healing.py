@@ -3,8 +3,9 @@ array of the wrong shape, an entry of another backbone or key) is treated as mis
 stderr naming the file; the result equals the clean one, and the next run reads the rebuilt entry silently.
 
 Here: the precomputed code sets of a text-to-code workdir (t2lm_jax/data/codes.py), the evaluator's word vectors
-(t2lm_jax/evaluator/training.py `cached_word_vectors`), the model folder's optional quality reference (an error,
-not a cache: t2lm_jax/models/bundle.py `read_quality_reference`), and `t2lm generate` end to end over a text
+(t2lm_jax/evaluator/training.py `cached_word_vectors`), the model folder's optional quality reference (derived data
+that needs the training data to rebuild: a damaged one is treated as absent with one warning line saying how to
+rebuild it, t2lm_jax/models/bundle.py `read_quality_reference`), and `t2lm generate` end to end over a text
 cache whose every file is random bytes. The text-embedding cache and JAX's compilation cache have their own
 files (tests/test_text_cache.py, tests/test_compilation_cache.py)."""
 
@@ -242,7 +243,7 @@ def test_word_vectors_with_every_file_damaged_are_rebuilt(tmp_path):
 
 
 # ----------------------------------------------------------------------------------------------------------
-# the model folder's quality reference: optional, but a damaged one is an error naming it
+# the model folder's quality reference: optional; a damaged one is treated as absent, with one line
 
 
 def _model_copy(tmp_path) -> Path:
@@ -273,25 +274,41 @@ def test_a_damaged_quality_reference_is_one_line_naming_it(tmp_path, how):
                                     for name, value in clean.items()}))
     else:
         path.write_text("[]")
-    with pytest.raises(T2LMError) as caught:
-        read_quality_reference(folder)
-    message = str(caught.value)
-    assert str(path) in message and "\n" not in message and "delete it" in message, message
-    path.unlink()  # absent: the model goes without boundary flags
-    assert read_quality_reference(folder) is None
+    with printed_warnings() as lines:
+        assert read_quality_reference(folder) is None
+    assert len(lines) == 1 and str(path) in lines[0] and "experiments/quality_reference.py" in lines[0], lines
+    path.unlink()  # absent: the model goes without boundary flags, silently
+    with printed_warnings() as lines:
+        assert read_quality_reference(folder) is None
+    assert lines == []
 
 
-def test_generate_with_a_damaged_quality_reference_exits_2_naming_it(tmp_path):
-    from fuzzing import run_command_checked
+def test_generate_with_a_damaged_quality_reference_goes_on_with_one_line(tmp_path):
+    """The motion is made (equal to the one of the intact folder), one warning line names the file, and the
+    boundaries are reported without the data's levels; the model folder is left as it is."""
+    import io
 
+    from fuzzing import tree_digest
+
+    from t2lm_jax import cli
     from t2lm_jax.models.bundle import QUALITY_FILE
 
     folder = _model_copy(tmp_path)
+    argv = ["t2lm", "generate", f"--model={folder}", "--text=a person walks forward.", "--length=40",
+            "--text=a person jumps.", "--length=40", "--formats=npy"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert cli.main([*argv, f"--out={tmp_path / 'clean'}"]) == 0
     _random_bytes(folder / QUALITY_FILE)
-    code, err = run_command_checked(["generate", f"--model={folder}", "--text=a person walks forward.",
-                                     "--length=40", "--formats=npy", f"--out={tmp_path / 'out'}"],
-                                    inputs=[folder], out=tmp_path / "out", names=[folder / QUALITY_FILE])
-    assert code == 2, err
+    before = tree_digest([folder])
+    stderr, stdout = io.StringIO(), io.StringIO()
+    with printed_warnings() as lines, contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(stdout):
+        code = cli.main([*argv, f"--out={tmp_path / 'out'}"])
+    assert code == 0, stderr.getvalue()
+    assert "Traceback" not in stderr.getvalue()
+    assert len(lines) == 1 and str(folder / QUALITY_FILE) in lines[0], lines
+    assert tree_digest([folder]) == before
+    np.testing.assert_array_equal(np.load(tmp_path / "out" / "joints.npy"), np.load(tmp_path / "clean" / "joints.npy"))
+    assert "within the data" not in stdout.getvalue() and "data ≤" not in stdout.getvalue(), stdout.getvalue()
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -18,6 +18,7 @@ import functools
 import json
 import struct
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -199,16 +200,25 @@ def mutated_model(draw) -> ModelFiles:
 
 
 def check_load_model(folder: Path):
-    """`load_model(folder)`: a usable model, or one T2LMError line naming the folder (then None)."""
+    """`load_model(folder)`: a usable model, or one T2LMError line naming the folder (then None). The one warning
+    a model may load with: a damaged quality reference, one line naming it (the model then has none)."""
     try:
-        model = load_model(folder)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = load_model(folder)
     except T2LMError as error:
         message = str(error)
         assert str(folder) in message, message
         assert "\n" not in message and "\r" not in message, message
         event("T2LMError")
         return None
-    event("loaded")
+    shown = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    if shown:
+        assert len(shown) == 1 and str(folder / QUALITY_FILE) in shown[0] and "\n" not in shown[0], shown
+        assert model.quality_reference is None
+        event("loaded without its damaged quality reference")
+    else:
+        event("loaded")
     import jax
 
     for leaf in jax.tree_util.tree_leaves((model.decoder.params, model.decoder.codebooks, model.sampler.params,

@@ -332,22 +332,31 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
 def read_quality_reference(folder: str | os.PathLike) -> dict | None:
     """The QUALITY_FILE of a model folder (`motion.quality.reference_levels`), or None without one.
 
-    The file is optional, but one that is there is the model's: a file that cannot be read (not UTF-8 JSON, cut
-    short, random bytes, not an object) or lacks a finite p99 level for a boundary measure is an error (T2LMError,
-    one line naming the file), not a warning: treated as absent, it would silently take the boundary flags out of
-    every report made with the model. Deleting the file uses the model without them."""
+    The file is derived data (the training data's levels, `experiments/quality_reference.py` writes it again): one
+    that cannot be read (not UTF-8 JSON, cut short, random bytes, not an object) or lacks a finite p99 level for a
+    boundary measure is treated as missing, with one warning line (a RuntimeWarning) naming the file and how to
+    rebuild it; the model then reports its boundaries without the data's levels."""
+    import inspect
     import math
+    import warnings
 
     from t2lm_jax.motion.quality import BOUNDARY_MEASURES
 
     path = Path(folder) / QUALITY_FILE
     if not path.is_file():
         return None
-    hint = "delete it to use the model without boundary flags"
+
+    def damaged(problem: str) -> None:
+        warnings.warn_explicit(  # one line: the message names the file, and no source line is shown
+            f"{problem}; the boundaries are reported without the data's levels "
+            f"(rebuild it: python3 experiments/quality_reference.py --model {folder} --data DATA)", RuntimeWarning,
+            __name__, inspect.currentframe().f_lineno)
+
     try:
         reference = read_json(path, "quality reference")
     except T2LMError as error:
-        raise T2LMError(f"{error}; {hint}") from None
+        damaged(str(error))
+        return None
 
     def level(name):
         value = reference[name].get("p99") if isinstance(reference.get(name), dict) else None
@@ -355,7 +364,8 @@ def read_quality_reference(folder: str | os.PathLike) -> dict | None:
 
     missing = [name for name in BOUNDARY_MEASURES if level(name) is None or not math.isfinite(level(name))]
     if missing:
-        raise T2LMError(f"quality reference {path} has no finite p99 level for {', '.join(missing)}; {hint}")
+        damaged(f"quality reference {path} has no finite p99 level for {', '.join(missing)}")
+        return None
     return reference
 
 
