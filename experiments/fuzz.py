@@ -19,8 +19,10 @@ import argparse
 import concurrent.futures
 import os
 import re
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -91,11 +93,15 @@ def run_file(test_file: Path, examples: int, command_examples: int, log_dir: Pat
     env = dict(os.environ, HYPOTHESIS_PROFILE="long", T2LM_FUZZ_EXAMPLES=str(examples),
                T2LM_FUZZ_COMMAND_EXAMPLES=str(command_examples))
     junit = log_dir / f"{test_file.stem}.xml"
+    basetemp = Path(tempfile.gettempdir()) / "t2lm-fuzz" / test_file.stem  # removed after the file's run
     started = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                             "--hypothesis-show-statistics", f"--junitxml={junit}",
-                             str(test_file.relative_to(REPO))],
-                            cwd=REPO, env=env, capture_output=True, text=True)
+    try:
+        result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                                 "--hypothesis-show-statistics", f"--junitxml={junit}", f"--basetemp={basetemp}",
+                                 str(test_file.relative_to(REPO))],
+                                cwd=REPO, env=env, capture_output=True, text=True)
+    finally:
+        shutil.rmtree(basetemp, ignore_errors=True)
     seconds = time.perf_counter() - started
     output = result.stdout + result.stderr
     (log_dir / f"{test_file.stem}.log").write_text(output)

@@ -6,6 +6,9 @@ example (model loading, sampling, writing: a second or so each), whose readers t
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 from hypothesis import settings
 
@@ -39,10 +42,25 @@ def json_paths(value, prefix=()):
     return paths
 
 
+_EXAMPLE_FOLDERS: dict = {}
+
+
+def fresh_example_folder(parent) -> Path:
+    """A new empty folder under `parent` for one example. The folder the previous example got under the same
+    parent is removed first: a long run tries ten thousand examples, whose files would otherwise fill the disk
+    (one model folder is 11 MB)."""
+    parent = Path(parent)
+    previous = _EXAMPLE_FOLDERS.pop(parent, None)
+    if previous is not None:
+        shutil.rmtree(previous, ignore_errors=True)
+    folder = Path(tempfile.mkdtemp(dir=parent))
+    _EXAMPLE_FOLDERS[parent] = folder
+    return folder
+
+
 def tree_digest(paths) -> dict[str, str]:
     """SHA-256 of every file under `paths` (files or folders), keyed by path: to show an input unchanged."""
     import hashlib
-    from pathlib import Path
 
     digests = {}
     for path in map(Path, paths):
@@ -59,7 +77,6 @@ def run_command_checked(argv, inputs=(), out=None, names=()) -> tuple[int, str]:
     before (absent, or the same files) and no staging entry is left beside it. Returns (exit code, stderr)."""
     import contextlib
     import io
-    from pathlib import Path
 
     from t2lm_jax import cli
 

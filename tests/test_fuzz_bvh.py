@@ -24,7 +24,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings, mutated_bytes, run_command_checked
+from fuzzing import fresh_example_folder, fuzz_settings, mutated_bytes, run_command_checked
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion.bvh import BvhWarning, read_bvh
 
@@ -260,14 +260,10 @@ def test_read_bvh_on_random_bytes(tmp_path, data):
     check_read_bvh(path)
 
 
-def _fresh(tmp_path: Path) -> Path:
-    return Path(tempfile.mkdtemp(dir=tmp_path))
-
-
 @fuzz_settings(60, whole_command=True)
 @given(data=BODY_BVH, command=st.sampled_from(["render", "info"]))
 def test_render_and_info_of_a_bvh_file(tmp_path, data, command):
-    folder = _fresh(tmp_path)
+    folder = fresh_example_folder(tmp_path)
     path = folder / "take.bvh"
     path.write_bytes(data)
     out = folder / "out"
@@ -286,7 +282,7 @@ def test_render_and_info_of_a_bvh_file(tmp_path, data, command):
 @fuzz_settings(12, whole_command=True)
 @given(takes=st.lists(BODY_BVH, min_size=1, max_size=2))
 def test_prepare_from_bvh_files(tmp_path, takes):
-    folder = _fresh(tmp_path)
+    folder = fresh_example_folder(tmp_path)
     source = folder / "takes"
     source.mkdir()
     for index, data in enumerate(takes):

@@ -38,7 +38,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings, mutated_bytes, run_command_checked, tree_digest
+from fuzzing import fresh_example_folder, fuzz_settings, mutated_bytes, run_command_checked, tree_digest
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.errors import T2LMError
 
@@ -79,7 +79,7 @@ def base_files() -> dict[str, bytes]:
 
 def write_tree(parent: Path, files: dict) -> Path:
     """The files (relative path -> bytes, or FOLDER) written into a new folder under `parent`."""
-    root = Path(tempfile.mkdtemp(dir=parent)) / "HumanML3D"
+    root = fresh_example_folder(parent) / "HumanML3D"
     root.mkdir()
     for name, data in sorted(files.items(), key=lambda item: item[0].count("/")):
         path = root / name

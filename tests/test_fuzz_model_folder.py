@@ -17,7 +17,6 @@ import copy
 import functools
 import json
 import struct
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import numpy as np
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings, json_paths, mutated_bytes, run_command_checked
+from fuzzing import fresh_example_folder, fuzz_settings, json_paths, mutated_bytes, run_command_checked
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models.bundle import MODEL_FILE, QUALITY_FILE, TEXT2CODE_FILE, VQVAE_FILE, load_model
 
@@ -41,7 +40,7 @@ def demo_files() -> dict[str, bytes]:
 
 
 def write_folder(parent: Path, files: dict[str, bytes | None]) -> Path:
-    folder = Path(tempfile.mkdtemp(dir=parent)) / "model"
+    folder = fresh_example_folder(parent) / "model"
     folder.mkdir()
     for name, data in files.items():
         if data is not None:

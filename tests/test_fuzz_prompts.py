@@ -16,7 +16,7 @@ import json
 import re
 
 import pytest
-from fuzzing import fuzz_settings, run_command_checked
+from fuzzing import fresh_example_folder, fuzz_settings, run_command_checked
 from hypothesis import assume, event, given
 from hypothesis import strategies as st
 
@@ -311,7 +311,7 @@ def command_files(draw) -> tuple[str, bytes]:
 @given(case=command_files())
 def test_generate_on_fuzzed_prompts_files(tmp_path_factory, case):
     suffix, data = case
-    folder = tmp_path_factory.mktemp("prompts")
+    folder = fresh_example_folder(tmp_path_factory.getbasetemp())
     path = folder / f"stream{suffix}"
     path.write_bytes(data)
     out = folder / "out"
