@@ -94,6 +94,7 @@ def run_file(test_file: Path, examples: int, command_examples: int, log_dir: Pat
                T2LM_FUZZ_COMMAND_EXAMPLES=str(command_examples))
     junit = log_dir / f"{test_file.stem}.xml"
     basetemp = Path(tempfile.gettempdir()) / "t2lm-fuzz" / test_file.stem  # removed after the file's run
+    basetemp.parent.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     try:
         result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
@@ -166,9 +167,9 @@ def main(argv=None) -> int:
             stats = parse_statistics(output)
             junit = parse_junit(log_dir / f"{test_file.stem}.xml")
             for test_id, (outcome, test_seconds) in junit.items():
-                if test_id not in stats:  # not a property test (an example-based test of the same file)
+                if test_id not in stats and outcome == "passed":  # an example-based test of the same file
                     continue
-                counts = stats[test_id]
+                counts = stats.get(test_id, {"passing": 0, "failing": 0, "invalid": 0, "events": {}})
                 rows.append(dict(counts, file=test_file.name, test=test_id.split("::", 1)[1], outcome=outcome,
                                  seconds=test_seconds))
             print(f"{test_file.name}: {seconds:.1f} s, "
