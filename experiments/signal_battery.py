@@ -138,7 +138,7 @@ def interrupt_once(case: Case, work: Path, moment: float, number: int, env, expe
             "problems": problems}
 
 
-def battery(names, moments: int, work: Path, limit: float = 1.5, env=None) -> tuple[list[dict], dict]:
+def battery(names, moments: int, work: Path, limit: float = 1.0, env=None) -> tuple[list[dict], dict]:
     """Runs the battery; returns (one record per run, duration of each command's uninterrupted run)."""
     env = dict(os.environ if env is None else env)
     env.setdefault("T2LM_TEXT_CACHE", str(work / "text_cache"))
@@ -155,12 +155,12 @@ def battery(names, moments: int, work: Path, limit: float = 1.5, env=None) -> tu
     return records, durations
 
 
-def markdown(records, durations, moments: int) -> str:
+def markdown(records, durations, moments: int, limit: float) -> str:
     lines = ["# Stop signals at evenly spread moments", "",
-             f"`python3 experiments/signal_battery.py --moments={moments}`: each command run once to the end (its "
+             f"`python3 experiments/signal_battery.py --moments={moments} --limit={limit:g}`: each command run once to the end (its "
              "duration), then started again and sent SIGINT (even moments) or SIGTERM (odd) at duration x (i + 0.5) "
              "/ moments. A run passes when it exits 130 / 143 with one `interrupted by` line and no traceback (or 0 "
-             "when the signal came after the end), within 1.5 s of the signal, its --out absent or complete, no "
+             f"when the signal came after the end), within {limit:g} s of the signal, its --out absent or complete, no "
              "staging entry beside it, its inputs unchanged.", "",
              "| command | uninterrupted run (s) | runs | passed | exit 130 | exit 143 | exit 0 (finished first) | "
              "output absent | output complete | slowest stop after the signal (s) |",
@@ -184,11 +184,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--moments", type=int, default=20)
     parser.add_argument("--commands", default="generate,edit,render,prepare")
+    parser.add_argument("--limit", type=float, default=1.0, help="seconds from the signal to the exit")
     parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="t2lm_signals_") as work:
-        records, durations = battery(args.commands.split(","), args.moments, Path(work))
-    text = markdown(records, durations, args.moments)
+        records, durations = battery(args.commands.split(","), args.moments, Path(work), args.limit)
+    text = markdown(records, durations, args.moments, args.limit)
     Path(args.out).write_text(text)
     print(text)
     return 0 if all(not r["problems"] for r in records) else 1
