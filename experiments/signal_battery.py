@@ -3,10 +3,12 @@
     python3 experiments/signal_battery.py                      # 20 moments per command, SIGINT and SIGTERM alternating
     python3 experiments/signal_battery.py --moments=5 --commands=generate,edit
 
-Each command is first run once to the end (its duration D); then it is started again `--moments` times and sent
-the signal at D * (i + 0.5) / moments for i = 0..moments-1 (SIGINT on even i, SIGTERM on odd i). A run passes
-when it exits 130 / 143 with one "interrupted by ..." line and no traceback on stderr — or, when the signal came
-after the end, exits 0 —, stops within `--limit` seconds of the signal, leaves its --out either absent or
+Each command is first run twice to the end (the second run's time is its duration D: the first fills JAX's
+compilation cache); then it is started again `--moments` times and sent the signal at S + (D - S) * (i + 0.5) /
+moments for i = 0..moments-1 (SIGINT on even i, SIGTERM on odd i), S being the interpreter's start-up before the
+package's first line can run (`interpreter_startup`). A run passes when it exits 130 / 143 with one "interrupted
+by ..." line and no traceback on stderr — or, when the signal came at the end, exits 0 —, ends within `--limit`
+seconds of the signal (default 1), leaves its --out either absent or
 complete (a t2lm manifest listing exactly the files there, the same names as the uninterrupted run's), no
 staging entry beside it, and its inputs byte-identical. The table goes to experiments/results/signals.md
 (tests/test_stop_signals.py runs the same check at fewer moments).
@@ -62,6 +64,19 @@ def _run_to_end(argv, env) -> float:
     if process.returncode != 0:
         raise RuntimeError(f"t2lm {' '.join(argv)} failed: {err}")
     return time.perf_counter() - started
+
+
+def interpreter_startup(env, runs: int = 5) -> float:
+    """Seconds before a command's first line can run: the slowest of `runs` starts of the interpreter importing
+    the package (`python3 -c "import t2lm_jax"`: Python's own start-up, `site` and its .pth files included). A
+    signal inside it meets the interpreter, not the project (Python raises KeyboardInterrupt in `site`, or the
+    signal's default action ends the process); the battery's moments are spread over the command after it."""
+    times = []
+    for _ in range(runs):
+        started = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import t2lm_jax"], cwd=REPO, env=env, check=True)
+        times.append(time.perf_counter() - started)
+    return max(times)
 
 
 def prepare_cases(work: Path, env, names) -> list[Case]:
@@ -131,40 +146,48 @@ def interrupt_once(case: Case, work: Path, moment: float, number: int, env, expe
         problems.append(f"left {', '.join(leftovers)}")
     if _digest(case.inputs) != before:
         problems.append("input changed")
-    if stopped_after > limit and code != 0:
-        problems.append(f"stopped {stopped_after:.2f} s after the signal")
+    if stopped_after > limit:  # an exit 0 long after the signal is a signal that was not obeyed
+        problems.append(f"{'stopped' if code else 'finished'} {stopped_after:.2f} s after the signal")
     return {"command": case.name, "moment": moment, "signal": signal.Signals(number).name, "exit": code,
             "stopped_after": stopped_after, "output": state, "line": interrupt_lines[0] if interrupt_lines else "",
             "problems": problems}
 
 
-def battery(names, moments: int, work: Path, limit: float = 1.0, env=None) -> tuple[list[dict], dict]:
-    """Runs the battery; returns (one record per run, duration of each command's uninterrupted run)."""
+def battery(names, moments: int, work: Path, limit: float = 1.0, env=None, timed_runs: int = 2) -> tuple[list[dict], dict]:
+    """Runs the battery; returns (one record per run, duration of each command's last of `timed_runs`
+    uninterrupted runs, and "startup": `interpreter_startup`)."""
     env = dict(os.environ if env is None else env)
     env.setdefault("T2LM_TEXT_CACHE", str(work / "text_cache"))
     records, durations = [], {}
+    startup = interpreter_startup(env)
     for case in prepare_cases(work, env, names):
         out = work / f"out_{case.name}"
-        shutil.rmtree(out, ignore_errors=True)
-        durations[case.name] = _run_to_end([arg.replace("{out}", str(out)) for arg in case.argv], env)
+        for _ in range(timed_runs):  # the last run is the one timed: the first fills JAX's compilation cache
+            shutil.rmtree(out, ignore_errors=True)
+            durations[case.name] = _run_to_end([arg.replace("{out}", str(out)) for arg in case.argv], env)
         expected = {entry.name for entry in out.iterdir() if entry.name != MANIFEST}
         for index in range(moments):
             number = signal.SIGINT if index % 2 == 0 else signal.SIGTERM
-            moment = durations[case.name] * (index + 0.5) / moments
+            moment = startup + (durations[case.name] - startup) * (index + 0.5) / moments
             records.append(interrupt_once(case, work, moment, number, env, expected, limit))
-    return records, durations
+    return records, dict(durations, startup=startup)
 
 
 def markdown(records, durations, moments: int, limit: float) -> str:
     lines = ["# Stop signals at evenly spread moments", "",
-             f"`python3 experiments/signal_battery.py --moments={moments} --limit={limit:g}`: each command run once to the end (its "
-             "duration), then started again and sent SIGINT (even moments) or SIGTERM (odd) at duration x (i + 0.5) "
-             "/ moments. A run passes when it exits 130 / 143 with one `interrupted by` line and no traceback (or 0 "
-             f"when the signal came after the end), within {limit:g} s of the signal, its --out absent or complete, no "
+             f"`python3 experiments/signal_battery.py --moments={moments} --limit={limit:g}`: each command run to the end (its "
+             "duration, below), then started again and sent SIGINT (even moments) or SIGTERM (odd) at the moments "
+             "below. A run passes when it exits 130 / 143 with one `interrupted by` line and no traceback (or 0 "
+             f"when the signal came at the end), within {limit:g} s of the signal, its --out absent or complete, no "
              "staging entry beside it, its inputs unchanged.", "",
              "| command | uninterrupted run (s) | runs | passed | exit 130 | exit 143 | exit 0 (finished first) | "
              "output absent | output complete | slowest stop after the signal (s) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
+    startup = durations.pop("startup")
+    lines.insert(3, f"Interpreter start-up before the package's first line (slowest of 5 `python3 -c \"import t2lm_jax\"`): "
+                    f"{startup:.3f} s; moment i of a command of duration D is {startup:.3f} + (D - {startup:.3f}) x (i + 0.5) / "
+                    f"{moments}. D is the second uninterrupted run (the first fills JAX's compilation cache).")
+    lines.insert(4, "")
     for name, duration in durations.items():
         mine = [r for r in records if r["command"] == name]
         stops = [r["stopped_after"] for r in mine if r["exit"] != 0]
@@ -187,6 +210,9 @@ def main() -> int:
     parser.add_argument("--limit", type=float, default=1.0, help="seconds from the signal to the exit")
     parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args()
+    # A shell starts a background job with SIGINT ignored, and an ignored signal stays ignored in the children:
+    # the commands get SIGINT's default disposition, as from a terminal.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     with tempfile.TemporaryDirectory(prefix="t2lm_signals_") as work:
         records, durations = battery(args.commands.split(","), args.moments, Path(work), args.limit)
     text = markdown(records, durations, args.moments, args.limit)

@@ -151,7 +151,7 @@ def _battery():
 
 @pytest.mark.parametrize("command", ["generate", "edit", "render", "prepare"])
 def test_commands_stop_cleanly_at_spread_moments(tmp_path, command):
-    records, durations = _battery().battery([command], moments=4, work=tmp_path, limit=3.0)
+    records, durations = _battery().battery([command], moments=4, work=tmp_path, limit=3.0, timed_runs=1)
     assert len(records) == 4
     problems = [(r["moment"], r["signal"], r["problems"]) for r in records if r["problems"]]
     assert not problems, (durations, problems)
