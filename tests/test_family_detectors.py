@@ -414,7 +414,7 @@ def one_stream(tmp_path) -> Path:
     (["--protocol=long", "--method=blend"], "--method applies to --protocol=families only"),
     (["--protocol=single", "--prompts=P"], "--prompts applies to --protocol=families only"),
     (["--protocol=families", "--prompts=P", "--method=transition"], "needs a VQ-VAE trained with transition"),
-    (["--protocol=families", "--prompts=P", "--method=blend", "--blend_frames=-1"], "blend_frames must be a non"),
+    (["--protocol=families", "--prompts=P", "--method=blend", "--blend_frames=-1"], "--blend_frames must be >= 0 frames, got -1"),
     (["--protocol=long", "--methods=concat,transition", "--data=STARTER", "--evaluator=starter"],
      "needs a VQ-VAE trained with transition"),
 ])

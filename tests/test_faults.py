@@ -532,7 +532,9 @@ def test_output_folders_that_are_not_writable(tmp_path, monkeypatch):
         check_output_folder(tmp_path / "new")
 
 
-def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, capsys):
+def test_training_that_diverges_to_nan_exits_3_and_saves_nothing(tmp_path, capsys):
+    """A learning rate of 1e38 (finite: --config.optim.lr=nan itself is refused as an override) sends the weights
+    past float32's range after the first update; the next loss is not finite."""
     from t2lm_jax.corpus.build import build_starter_corpus
 
     root = tmp_path / "starter"
@@ -540,7 +542,7 @@ def test_training_with_a_nan_learning_rate_exits_3_and_saves_nothing(tmp_path, c
                          families=["walk", "wave", "squat", "jump"])  # 15 motions
     workdir = tmp_path / "run"
     code = cli.main(["t2lm", "train", "--config=vqvae:tiny",
-                     f"--workdir={workdir}", f"--config.data.root={root}", "--config.optim.lr=nan",
+                     f"--workdir={workdir}", f"--config.data.root={root}", "--config.optim.lr=1e38",
                      "--config.data.batch_size=4", "--config.data.val_items=4", "--config.model.width=16",
                      "--config.model.code_dim=16", "--config.train.total_steps=4", "--config.train.progress=False"])
     err = capsys.readouterr().err

@@ -68,10 +68,11 @@ def test_a_signal_during_the_commit_lets_it_finish_and_names_what_was_kept(tmp_p
 
 
 def test_a_signal_dropped_inside_a_garbage_collection_callback_is_raised_again(capsys):
-    fired = []
+    fired, armed = [], []
 
     def callback(phase, info):
-        if phase == "start" and not fired:
+        # armed inside the context only: an automatic collection before it would raise a real KeyboardInterrupt
+        if phase == "start" and armed and not fired:
             fired.append(True)
             signal.raise_signal(signal.SIGINT)  # the handler raises here, where Python drops the exception
 
@@ -80,6 +81,7 @@ def test_a_signal_dropped_inside_a_garbage_collection_callback_is_raised_again(c
     gc.callbacks.append(callback)
     try:
         with StopSignals("t2lm demo", stream=stream) as stops:
+            armed.append(True)
             gc.collect()
             deadline = time.monotonic() + 5
             while time.monotonic() < deadline:

@@ -241,7 +241,7 @@ def test_prompts_files(tmp_path):
     with pytest.raises(T2LMError, match="frames must be an integer"):
         parse_prompts_file(bad)
     as_json.write_text(json.dumps([{"text": "run", "seconds": 3}]))
-    with pytest.raises(T2LMError, match="item 0"):
+    with pytest.raises(T2LMError, match="sentence 1 must have exactly the keys"):
         parse_prompts_file(as_json)
     with pytest.raises(T2LMError, match="does not exist"):
         parse_prompts_file(tmp_path / "missing.txt")
