@@ -183,11 +183,11 @@ def markdown(records, durations, moments: int, limit: float) -> str:
              "| command | uninterrupted run (s) | runs | passed | exit 130 | exit 143 | exit 0 (finished first) | "
              "output absent | output complete | slowest stop after the signal (s) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
+    durations = dict(durations)
     startup = durations.pop("startup")
-    lines.insert(3, f"Interpreter start-up before the package's first line (slowest of 5 `python3 -c \"import t2lm_jax\"`): "
+    lines[3:3] = ["", f"Interpreter start-up before the package's first line (slowest of 5 `python3 -c \"import t2lm_jax\"`): "
                     f"{startup:.3f} s; moment i of a command of duration D is {startup:.3f} + (D - {startup:.3f}) x (i + 0.5) / "
-                    f"{moments}. D is the second uninterrupted run (the first fills JAX's compilation cache).")
-    lines.insert(4, "")
+                    f"{moments}. D is the second uninterrupted run (the first fills JAX's compilation cache)."]
     for name, duration in durations.items():
         mine = [r for r in records if r["command"] == name]
         stops = [r["stopped_after"] for r in mine if r["exit"] != 0]
