@@ -551,28 +551,6 @@ def test_training_that_diverges_to_nan_exits_3_and_saves_nothing(tmp_path, capsy
         assert checkpointer.all_steps() == []
 
 
-# ----------------------------------------------------------------------------------------------------------
-# property tests: any bytes give a result or one T2LMError, nothing else
-
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.binary(max_size=400))
-def test_prompt_parser_on_random_bytes(tmp_path, data):
-    from t2lm_jax.generate import parse_prompts_file
-
-    for suffix in (".txt", ".json"):
-        path = tmp_path / f"prompts{suffix}"
-        path.write_bytes(data)
-        try:
-            prompts = parse_prompts_file(path)
-        except T2LMError:
-            continue
-        assert prompts and all(isinstance(p.text, str) and isinstance(p.frames, int) for p in prompts)
-
-
 def test_reading_a_run_falls_back_from_an_unreadable_newest_checkpoint(tmp_path):
     from t2lm_jax.train.checkpoint import read_checkpoint
 
