@@ -252,6 +252,22 @@ def stored_text(value) -> str:
     return text
 
 
+def json_kind(value) -> str:
+    """The JSON name of a parsed value's type ("object", "list", "string", "integer", "number", "true", "false",
+    "null"): what a message says was found."""
+    if isinstance(value, bool) or value is None:
+        return {True: "true", False: "false", None: "null"}[value]
+    return {dict: "object", list: "list", str: "string", int: "integer", float: "number"}.get(type(value), "value")
+
+
+def json_shown(value) -> str:
+    """How a message shows a parsed JSON value it refuses: a number or boolean as itself, anything else by its
+    kind ("a JSON list")."""
+    if isinstance(value, (bool, int, float)):
+        return json.dumps(value)
+    return f"a JSON {json_kind(value)}"
+
+
 def read_json(path: str | os.PathLike, what: str, kind: type | None = dict):
     """The JSON value in `path`; T2LMError "`what` PATH cannot be read: ..." when unreadable or not JSON, and
     "... is not a JSON object/list" when `kind` (dict, list; None: anything) does not match."""

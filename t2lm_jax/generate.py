@@ -33,9 +33,10 @@ import jax
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.files import staged_folder
+from t2lm_jax.files import json_kind, json_shown, staged_folder
 from t2lm_jax.decode import LONG_TERM_METHODS, junction_frames
 from t2lm_jax.models.bundle import T2LMModel, load_model
+from t2lm_jax.motion.mocap import finite_float32
 from t2lm_jax.motion.representation import features_to_joints
 from t2lm_jax.sampler import SamplingConfig
 from t2lm_jax.text.features import pad_rows, select_rows, text_features
@@ -188,12 +189,12 @@ def _json_prompts(path: Path, content: str) -> list[tuple[str, Prompt]]:
         raise T2LMError(f"--prompts: {path} is not a prompts file ({reason})") from None
     if not isinstance(items, list):
         raise T2LMError(f"--prompts: {path} must hold a JSON list of {{\"text\": ..., \"frames\": N}} objects, got "
-                        f"a JSON {_json_kind(items)}")
+                        f"a JSON {json_kind(items)}")
     prompts = []
     for number, item in enumerate(items, start=1):
         where = f"{path}: sentence {number}"
         if not isinstance(item, dict):
-            raise T2LMError(f"{where} must be an object {{\"text\": ..., \"frames\": N}}, got a JSON {_json_kind(item)}")
+            raise T2LMError(f"{where} must be an object {{\"text\": ..., \"frames\": N}}, got a JSON {json_kind(item)}")
         if set(item) != {"text", "frames"}:
             missing, extra = sorted({"text", "frames"} - set(item)), sorted(set(item) - {"text", "frames"})
             detail = "; ".join(part for part in (f"missing {', '.join(map(repr, missing))}" if missing else "",
@@ -201,7 +202,7 @@ def _json_prompts(path: Path, content: str) -> list[tuple[str, Prompt]]:
             raise T2LMError(f"{where} must have exactly the keys 'text' and 'frames' ({detail})")
         text, frames = item["text"], item["frames"]
         if not isinstance(text, str):
-            raise T2LMError(f"{where}: 'text' must be a string, got a JSON {_json_kind(text)}")
+            raise T2LMError(f"{where}: 'text' must be a string, got a JSON {json_kind(text)}")
         if not text.strip():
             raise T2LMError(f"{where}: 'text' is empty")
         try:
@@ -209,20 +210,12 @@ def _json_prompts(path: Path, content: str) -> list[tuple[str, Prompt]]:
         except UnicodeEncodeError as error:  # a JSON escape of half a surrogate pair, e.g. "\ud800"
             raise T2LMError(f"{where}: 'text' is not valid Unicode ({error.reason} at character {error.start})") from None
         if isinstance(frames, bool) or not isinstance(frames, int):
-            shown = json.dumps(frames) if isinstance(frames, (float, bool)) else f"a JSON {_json_kind(frames)}"
-            raise T2LMError(f"{where}: 'frames' must be an integer, got {shown}")
+            raise T2LMError(f"{where}: 'frames' must be an integer, got {json_shown(frames)}")
         if not 1 <= frames < 10**9:
             shown = str(frames) if abs(frames) < 10**9 else f"a number of {len(str(abs(frames)))} digits"
             raise T2LMError(f"{where}: 'frames' must be a positive whole number of frames (20 fps), got {shown}")
         prompts.append((where, Prompt(text.strip(), frames)))
     return prompts
-
-
-def _json_kind(value) -> str:
-    """The JSON name of a parsed value's type: what a message says was found."""
-    if isinstance(value, bool) or value is None:
-        return {True: "true", False: "false", None: "null"}[value]
-    return {dict: "object", list: "list", str: "string", int: "integer", float: "number"}.get(type(value), "value")
 
 
 MAX_SEED = 2**63 - 1
@@ -479,7 +472,7 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
         method, seed = str(summary["method"]), int(summary["seed"])
         boundaries = summary.get("boundaries", [])
         if not isinstance(boundaries, list):
-            raise TypeError(f"boundaries must be a list, got a JSON {_json_kind(boundaries)}")
+            raise TypeError(f"boundaries must be a list, got a JSON {json_kind(boundaries)}")
     except (KeyError, TypeError, ValueError, OverflowError) as error:
         raise T2LMError(f"{summary_path}: not a generate summary ({type(error).__name__}: {error})") from None
     if not segments:
@@ -525,11 +518,7 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
         if not np.issubdtype(features.dtype, np.floating) or features.ndim != 2 or features.shape[1] not in dims:
             raise T2LMError(f"{features_path}: HumanML3D features must be float [frames, "
                             f"{' or '.join(map(str, dims))}], got {features.dtype} {tuple(features.shape)}")
-        with np.errstate(over="ignore"):  # a float64 beyond float32's range becomes inf: refused as such
-            features = features.astype(np.float32, copy=False)
-        if not np.isfinite(features).all():
-            bad = np.argwhere(~np.isfinite(features))[0]
-            raise T2LMError(f"{features_path}: frame {int(bad[0])}, channel {int(bad[1])} is not a finite float32")
+        features = finite_float32(features, str(features_path))
     elif generator is not None:
         features, _ = generator.model.decoder.decode(codes, "concat")
     else:

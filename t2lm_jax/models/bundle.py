@@ -27,7 +27,7 @@ from flax import traverse_util
 from safetensors.numpy import load_file, save_file
 
 from t2lm_jax.errors import T2LMError, first_line
-from t2lm_jax.files import read_json, staged_folder
+from t2lm_jax.files import json_shown, read_json, staged_folder
 from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.decode import MotionDecoder
 from t2lm_jax.models.quantizer import QuantizerConfig, codes_to_latents, latents_to_codes
@@ -152,7 +152,7 @@ def _vqvae_from_json(values: Mapping, where: str) -> VQVAE:
         sections.update({"vqvae.model": values.get("model"), "vqvae.quantizer": values.get("quantizer")})
     for key, value in sections.items():
         if not isinstance(value, dict):
-            raise T2LMError(f"{where}: bad VQ-VAE config ({key} must be a JSON object, got {_json_type(value)})")
+            raise T2LMError(f"{where}: bad VQ-VAE config ({key} must be a JSON object, got {json_shown(value)})")
     values = dict(values)
     try:
         values["model"] = VQVAEConfig.from_mapping(values["model"])
@@ -160,11 +160,6 @@ def _vqvae_from_json(values: Mapping, where: str) -> VQVAE:
         return config_from_mapping(VQVAE, values, "VQ-VAE bundle")
     except (KeyError, TypeError, ValueError, T2LMError) as error:  # T2LMError is a ValueError
         raise T2LMError(f"{where}: bad VQ-VAE config ({first_line(error)})") from None
-
-
-def _json_type(value) -> str:
-    return {dict: "an object", list: "a list", str: "a string", bool: "a bool", type(None): "null"}.get(
-        type(value), f"the number {value!r}" if isinstance(value, (int, float)) else type(value).__name__)
 
 
 # Loop counts a model.json may ask for: building the expected shapes traces every layer, so a count no trained
@@ -214,12 +209,12 @@ def _frame_range(description: dict, vqvae: VQVAE, text2code: Text2CodeConfig, wh
     step, longest = vqvae.model.frames_per_code, text2code.max_code_len * vqvae.model.frames_per_code
     frames = description.get("frames", {})
     if not isinstance(frames, dict):
-        raise T2LMError(f"{where}: frames must be a JSON object {{min, max, per_code}}, got {_json_type(frames)}")
+        raise T2LMError(f"{where}: frames must be a JSON object {{min, max, per_code}}, got {json_shown(frames)}")
     values = {"min": frames.get("min", step), "max": frames.get("max", longest),
               "per_code": frames.get("per_code", step)}
     for name, value in values.items():
         if not isinstance(value, int) or isinstance(value, bool):
-            raise T2LMError(f"{where}: frames.{name} must be an integer, got {_json_type(value)}")
+            raise T2LMError(f"{where}: frames.{name} must be an integer, got {json_shown(value)}")
     if values["per_code"] != step:
         raise T2LMError(f"{where}: frames.per_code={values['per_code']} but the VQ-VAE has {step} frames per code")
     low, high = values["min"], values["max"]
@@ -277,7 +272,7 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
     vqvae = _vqvae_from_json(description.get("vqvae"), where)
     if not isinstance(description.get("text2code"), dict):
         raise T2LMError(f"{where}: bad text2code config (text2code must be a JSON object, got "
-                        f"{_json_type(description.get('text2code'))})")
+                        f"{json_shown(description.get('text2code'))})")
     try:
         text2code = Text2CodeConfig.from_mapping(description["text2code"])
     except (KeyError, TypeError, ValueError) as error:  # T2LMError (a bad value) is a ValueError
@@ -292,7 +287,7 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
         raise T2LMError(f"{where}: text_backbone: {error}") from None
     info = description.get("info", {})
     if not isinstance(info, dict):
-        raise T2LMError(f"{where}: info must be a JSON object, got {_json_type(info)}")
+        raise T2LMError(f"{where}: info must be a JSON object, got {json_shown(info)}")
     min_frames, max_frames = _frame_range(description, vqvae, text2code, where)
     try:
         expected_params, _, expected_text2code, books = _expected_shapes(vqvae, text2code)

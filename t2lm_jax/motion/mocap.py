@@ -80,4 +80,13 @@ def check_finite(array: np.ndarray, what: str) -> None:
         raise T2LMError(f"{what}: contains NaN or Inf (first at index {tuple(int(i) for i in bad)})")
 
 
-__all__: Sequence[str] = ("Mocap", "resample_linear", "check_finite")
+def finite_float32(array: np.ndarray, what: str) -> np.ndarray:
+    """`array` as float32; T2LMError naming `what` (`check_finite`) for NaN, Inf, or a finite value beyond
+    float32's range (1e300 in a float64 file), which the cast turns into Inf."""
+    with np.errstate(over="ignore"):  # the overflow is refused below, as the Inf it became
+        cast = np.asarray(array).astype(np.float32, copy=False)
+    check_finite(cast, what)
+    return cast
+
+
+__all__: Sequence[str] = ("Mocap", "resample_linear", "check_finite", "finite_float32")

@@ -24,6 +24,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.motion.mocap import check_finite, finite_float32
 
 FORMATS = ("npy", "gif", "mp4", "bvh", "html")
 DEFAULT_FORMATS = ("npy", "gif", "bvh", "html")
@@ -110,7 +111,6 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
     """The motion at `path` (see the module doc); `fps` is that of an .npy input. T2LMError naming the file for
     anything it cannot read."""
     from t2lm_jax.files import read_json, read_npy, stored_text
-    from t2lm_jax.motion.mocap import check_finite
 
     path = Path(path)
     if path.is_dir():
@@ -142,9 +142,7 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
             if not np.issubdtype(features.dtype, np.floating) or features.shape != (len(joints), dims):
                 raise T2LMError(f"{path / 'features.npy'}: expected float features [{len(joints)}, {dims}] (the frames "
                                 f"of joints.npy), got {features.dtype} {features.shape}")
-            with np.errstate(over="ignore"):  # a float64 beyond float32's range becomes inf: refused as such
-                features = features.astype(np.float32)
-            check_finite(features, str(path / "features.npy"))
+            features = finite_float32(features, str(path / "features.npy"))
         return MotionInput(joints, features, rate, segments)
     if not path.is_file():
         raise T2LMError(f"{path}: no such file or folder")
@@ -179,11 +177,7 @@ def _checked_joints(joints: np.ndarray, path) -> np.ndarray:
         raise T2LMError(f"{path}: expected a float array, got {joints.dtype}")
     if joints.ndim != 3 or joints.shape[2] != 3 or joints.shape[1] not in (21, 22) or len(joints) < 1:
         raise T2LMError(f"{path}: joints must be [T, 22, 3] (T2M) or [T, 21, 3] (KIT), got {joints.shape}")
-    with np.errstate(over="ignore"):  # a float64 beyond float32's range becomes inf: refused as such
-        joints = joints.astype(np.float32)
-    if not np.all(np.isfinite(joints)):
-        raise T2LMError(f"{path}: joints hold NaN or infinite values")
-    return joints
+    return finite_float32(joints, str(path))
 
 
 __all__ = ["DEFAULT_FORMATS", "MotionInput", "read_motion_input", "FORMATS", "FORMAT_FILES", "check_formats", "write_motion_files"]
