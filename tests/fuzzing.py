@@ -58,6 +58,23 @@ def fresh_example_folder(parent) -> Path:
     return folder
 
 
+def check_one_line(message: str, names) -> None:
+    """The fuzzing property of a refusal: `message` is one line and names one of `names` (paths or flags)."""
+    assert "\n" not in message and "\r" not in message, message
+    assert any(str(name) in message for name in names), (names, message)
+
+
+class ChangedFiles:
+    """The files of an input folder (name -> bytes, None: absent) and, as its repr, how they were changed (a
+    failing example then prints the change, not megabytes of data)."""
+
+    def __init__(self, files: dict, change: str):
+        self.files, self.change = files, change
+
+    def __repr__(self) -> str:
+        return f"ChangedFiles({self.change})"
+
+
 def tree_digest(paths) -> dict[str, str]:
     """SHA-256 of every file under `paths` (files or folders), keyed by path: to show an input unchanged."""
     import hashlib

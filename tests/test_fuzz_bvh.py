@@ -24,7 +24,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fresh_example_folder, fuzz_settings, mutated_bytes, run_command_checked
+from fuzzing import check_one_line, fresh_example_folder, fuzz_settings, mutated_bytes, run_command_checked
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion.bvh import BvhWarning, read_bvh
 
@@ -228,9 +228,7 @@ def check_read_bvh(path: Path):
             warnings.simplefilter("ignore", BvhWarning)  # a Frames: count that is off is a warning by design
             mocap = read_bvh(path)
     except T2LMError as error:
-        message = str(error)
-        assert str(path) in message, message
-        assert "\n" not in message and "\r" not in message, message
+        check_one_line(str(error), [path])
         event("T2LMError")
         return None
     event("read")

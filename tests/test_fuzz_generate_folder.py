@@ -39,7 +39,8 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings, json_paths, mutated_bytes, run_command_checked, tree_digest
+from fuzzing import (ChangedFiles, check_one_line, fuzz_settings, json_paths, mutated_bytes, run_command_checked,
+                    tree_digest)
 from t2lm_jax.errors import T2LMError
 
 SEGMENTS, CODES, JOINTS, FEATURES = "segments.json", "codes.npz", "joints.npy", "features.npy"
@@ -315,18 +316,8 @@ def motion_array_mutation(draw, name: str) -> tuple[bytes, str]:
     return _npz(joints=array), "an .npz archive"
 
 
-class FolderFiles:
-    """The files of a generate folder (name -> bytes, None: absent) and, as its repr, how they were changed."""
-
-    def __init__(self, files: dict[str, bytes | None], change: str):
-        self.files, self.change = files, change
-
-    def __repr__(self) -> str:
-        return f"FolderFiles({self.change})"
-
-
 @st.composite
-def mutated_folder(draw) -> FolderFiles:
+def mutated_folder(draw) -> ChangedFiles:
     """The generated folder with one (sometimes two) of its files changed or removed."""
     files = dict(generated_files())
     changes = []
@@ -350,7 +341,7 @@ def mutated_folder(draw) -> FolderFiles:
         else:
             files[name], change = draw(motion_array_mutation(name))
         changes.append(f"{name}: {change}")
-    return FolderFiles(files, "; ".join(changes))
+    return ChangedFiles(files, "; ".join(changes))
 
 
 # ------------------------------------------------------------------------------------------ the property
@@ -367,9 +358,7 @@ def note(label: str) -> None:
 
 
 def _refused(error: T2LMError, folder: Path, reader: str) -> None:
-    message = str(error)
-    assert "\n" not in message and "\r" not in message, message
-    assert str(folder) in message, (reader, message)
+    check_one_line(str(error), [folder])
     note(f"{reader}: refused")
 
 

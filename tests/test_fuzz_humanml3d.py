@@ -38,7 +38,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fresh_example_folder, fuzz_settings, mutated_bytes, run_command_checked, tree_digest
+from fuzzing import check_one_line, fresh_example_folder, fuzz_settings, mutated_bytes, run_command_checked, tree_digest
 from t2lm_jax.data import humanml3d as hml
 from t2lm_jax.errors import T2LMError
 
@@ -367,11 +367,6 @@ def mutated_folder(draw) -> Folder:
 # ------------------------------------------------------------------------------------------ the property
 
 
-def check_message(message: str, names) -> None:
-    assert "\n" not in message and "\r" not in message, message
-    assert any(str(name) in message for name in names), (names, message)
-
-
 def check_dataset(root: Path, split: str, normalize, names):
     """`HumanML3DDataset(root, ...)`: a dataset whose windows are all finite, or one T2LMError line naming one of
     `names`; no warning either way, the folder unchanged. Returns the dataset, or None."""
@@ -384,7 +379,7 @@ def check_dataset(root: Path, split: str, normalize, names):
             rng = np.random.default_rng(0)
             records += [dataset.get(index, rng) for index in range(len(dataset))]
     except T2LMError as error:
-        check_message(str(error), names)
+        check_one_line(str(error), names)
         event("T2LMError")
         return None
     finally:

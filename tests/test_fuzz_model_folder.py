@@ -24,7 +24,8 @@ import numpy as np
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from fuzzing import fresh_example_folder, fuzz_settings, json_paths, mutated_bytes, run_command_checked
+from fuzzing import (ChangedFiles, check_one_line, fresh_example_folder, fuzz_settings, json_paths, mutated_bytes,
+                    run_command_checked)
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models.bundle import MODEL_FILE, QUALITY_FILE, TEXT2CODE_FILE, VQVAE_FILE, load_model
 
@@ -162,19 +163,8 @@ def _safetensors_change(draw, kind, header, body, name, entry, data) -> bytes:
     return _join_safetensors(header, body)
 
 
-class ModelFiles:
-    """The files of a model folder (name -> bytes, None: absent) and, as its repr, how they were changed (a
-    failing example then prints the change, not megabytes of weights)."""
-
-    def __init__(self, files: dict[str, bytes | None], change: str):
-        self.files, self.change = files, change
-
-    def __repr__(self) -> str:
-        return f"ModelFiles({self.change})"
-
-
 @st.composite
-def mutated_model(draw) -> ModelFiles:
+def mutated_model(draw) -> ChangedFiles:
     """The demo model's files with one of them changed (or removed)."""
     files = dict(demo_files())
     name = draw(st.sampled_from([MODEL_FILE, MODEL_FILE, VQVAE_FILE, TEXT2CODE_FILE, QUALITY_FILE]))
@@ -192,7 +182,7 @@ def mutated_model(draw) -> ModelFiles:
         files[name] = _dump_json(value)
     else:
         files[name], change = draw(safetensors_mutation(files[name]))
-    return ModelFiles(files, f"{name}: {change}")
+    return ChangedFiles(files, f"{name}: {change}")
 
 
 # ------------------------------------------------------------------------------------------ the property
@@ -206,9 +196,7 @@ def check_load_model(folder: Path):
             warnings.simplefilter("always")
             model = load_model(folder)
     except T2LMError as error:
-        message = str(error)
-        assert str(folder) in message, message
-        assert "\n" not in message and "\r" not in message, message
+        check_one_line(str(error), [folder])
         event("T2LMError")
         return None
     shown = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]

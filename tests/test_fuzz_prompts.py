@@ -16,7 +16,7 @@ import json
 import re
 
 import pytest
-from fuzzing import fresh_example_folder, fuzz_settings, run_command_checked
+from fuzzing import check_one_line, fresh_example_folder, fuzz_settings, run_command_checked
 from hypothesis import assume, event, given
 from hypothesis import strategies as st
 
@@ -99,7 +99,7 @@ def text_files(draw) -> tuple[bytes, list, int | None]:
 
 def _check_error(error: T2LMError, path, line: int | None = None, sentence: int | None = None) -> None:
     message = str(error)
-    assert "\n" not in message and str(path) in message, message
+    check_one_line(message, [path])
     if line is not None:
         assert f"{path}:{line}:" in message, (line, message)
     if sentence is not None:
