@@ -271,12 +271,19 @@ class StopSignals:
             if not numbers or _STATE.caller_depth:
                 continue
             deadline = time.monotonic() + (0 if _STATE.exit_at_once else self.grace)
-            while time.monotonic() < deadline:
+            redelivered = 0
+            while True:
+                if self._redeliver and redelivered < 10:
+                    # the main thread ran the handler, so it is not stuck: raise it again there and give it the
+                    # grace anew (a watchdog scheduled late on a busy machine must not mistake it for stuck)
+                    self._redeliver, self._raise_again = False, True
+                    redelivered += 1
+                    _thread.interrupt_main(_STATE.signal_number or numbers[0])
+                    deadline = max(deadline, time.monotonic() + self.grace)
+                if time.monotonic() >= deadline:
+                    break
                 if self._done.wait(0.02):
                     return
-                if self._redeliver:
-                    self._redeliver, self._raise_again = False, True
-                    _thread.interrupt_main(_STATE.signal_number or numbers[0])
             self._stop_now(numbers[0])
 
     def _stop_now(self, number: int) -> None:

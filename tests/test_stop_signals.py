@@ -13,6 +13,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -67,32 +68,61 @@ def test_a_signal_during_the_commit_lets_it_finish_and_names_what_was_kept(tmp_p
     assert not (tmp_path / "after.txt").exists()
 
 
-def test_a_signal_dropped_inside_a_garbage_collection_callback_is_raised_again(capsys):
+def _signal_inside_a_garbage_collection_callback(grace: float) -> tuple[StopSignals, str, float]:
+    """Raises SIGINT from a gc callback inside a stop context (where Python drops the handler's exception) and
+    waits up to 20 s for it to be raised again; returns the context, the line it printed and the seconds the
+    main thread ran on after the signal."""
     fired, armed = [], []
 
     def callback(phase, info):
         # armed inside the context only: an automatic collection before it would raise a real KeyboardInterrupt
         if phase == "start" and armed and not fired:
-            fired.append(True)
+            fired.append(time.monotonic())
             signal.raise_signal(signal.SIGINT)  # the handler raises here, where Python drops the exception
 
     stream = io.StringIO()
-    progress = []
     gc.callbacks.append(callback)
     try:
-        with StopSignals("t2lm demo", stream=stream) as stops:
+        with StopSignals("t2lm demo", grace=grace, stream=stream) as stops:
             armed.append(True)
             gc.collect()
-            deadline = time.monotonic() + 5
+            deadline = time.monotonic() + 20
             while time.monotonic() < deadline:
-                progress.append(1)
                 time.sleep(0.01)
     finally:
         gc.callbacks.remove(callback)
-    assert fired and stops.exit_code == 130
-    assert len(progress) < 200  # raised again well before the 5 s loop ended (the watchdog's grace is 0.5 s)
+    assert fired
+    return stops, stream.getvalue(), time.monotonic() - fired[0]
+
+
+def test_a_signal_dropped_inside_a_garbage_collection_callback_is_raised_again(capsys):
+    stops, line, ran_on = _signal_inside_a_garbage_collection_callback(grace=5.0)
+    assert stops.exit_code == 130
+    assert ran_on < 5.0, ran_on  # raised again by the watchdog, long before its grace (or the 20 s loop) ran out
     assert "Exception ignored" not in capsys.readouterr().err
-    assert stream.getvalue() == "t2lm demo: interrupted by SIGINT; nothing written\n"
+    assert line == "t2lm demo: interrupted by SIGINT; nothing written\n"
+
+
+def test_a_watchdog_scheduled_late_still_raises_a_dropped_signal_again(monkeypatch):
+    """On a busy machine the watchdog thread may first run again after its grace has passed: the main thread
+    that dropped the signal in a callback is not stuck, so it gets the interrupt again instead of the hard
+    stop (which would end the process)."""
+    hard_stops = []
+    monkeypatch.setattr(StopSignals, "_stop_now", lambda self, number: hard_stops.append(number))
+    calls = []
+
+    def late_clock():  # the watchdog's clock: after its first reading it is descheduled past the grace
+        calls.append(None)
+        if len(calls) == 1:
+            now = time.monotonic()
+            time.sleep(0.3)  # meanwhile the main thread drops the interrupt and records that it did
+            return now
+        return time.monotonic() + 1.0
+
+    monkeypatch.setattr(interrupts, "time", SimpleNamespace(monotonic=late_clock))
+    stops, line, ran_on = _signal_inside_a_garbage_collection_callback(grace=0.5)
+    assert hard_stops == [] and stops.exit_code == 130
+    assert line == "t2lm demo: interrupted by SIGINT; nothing written\n" and ran_on < 10.0, ran_on
 
 
 def test_a_second_signal_does_not_cut_the_clean_up_short(tmp_path):
