@@ -7,7 +7,8 @@ Trains (`t2lm_jax.train.stages.train_and_evaluate`, what `t2lm train` runs) t2lm
 then t2lm_jax/configs/t2m.py:demo on the VQ-VAE's codes, then exports (`t2lm export`) into
 t2lm_jax/assets/demo_model (what `t2lm generate` uses without --model), and writes
 experiments/results/demo_model.md with the wall times, the final validation metrics, the size of the model
-folder, the per-family reconstruction of the exported VQ-VAE on the validation split
+folder, the calibration of its caption index's known / outside verdict (experiments/understanding.py), the
+per-family reconstruction of the exported VQ-VAE on the validation split
 (`t2lm_jax.eval.reconstruction`) and the text-following pass rates on the held-out prompts
 (`t2lm_jax.eval.text_following`, experiments/text_following/heldout.json; the full report goes to
 experiments/results/text_following.md). Both runs resume from their workdirs if interrupted.
@@ -97,6 +98,16 @@ def _timed(function, *args, **kwargs) -> float:
     return time.perf_counter() - started
 
 
+def _experiment(name: str):
+    """The module experiments/NAME.py (experiments/ is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default="data/starter", help="HumanML3D-layout folder (t2lm prepare)")
@@ -140,6 +151,14 @@ def main() -> None:
         "that may have been running other jobs at the same time.)",
         "",
     ]
+    calibrate = _experiment("understanding")  # the known / outside verdict's threshold, into the caption index
+    calibrate.main(["--model", str(out), "--corpus", str(args.data)])
+    calibration = Generator.load(out).model.caption_index.calibration
+    after = next(number for number, line in enumerate(lines) if line.startswith("- Model folder")) + 1
+    lines[after:after] = [f"- Caption index (`captions.safetensors`): verdict threshold {calibration['threshold']:.4f}, "
+                    f"{100 * calibration['known_rate']:.1f} % of {calibration['known']} held-out sentences known, "
+                    f"{100 * calibration['outside_rate']:.1f} % of {calibration['outside']} sentences of other "
+                    f"actions outside (experiments/results/understanding.md)"]
     generator = Generator.load(out)
     rows = family_reconstruction(generator.model, args.data, "val")
     lines += ["## Per-family reconstruction (VQ-VAE, validation split, whole motions, mm)", "",

@@ -91,17 +91,22 @@ def cmd_prepare(flag_values: flags.FlagValues) -> None:
 def cmd_info(flag_values: flags.FlagValues) -> None:
     """Print what a dataset folder, a BVH file or a generated motion holds.
 
-    --data=DIR [--split=train]: the summary of a HumanML3D-layout folder; --bvh=FILE: how a BVH file maps onto
-    the T2M skeleton (its units, frames, and which source joint each T2M joint comes from); --input=DIR: the
-    sentences of a `t2lm generate` or `t2lm edit` output folder, numbered from 1 as `t2lm edit` counts them,
-    with their frames, and the method, seed, sampling and model that made it.
+    --model=DIR (no flag: the bundled demo model) [--json]: what a model knows — its families with their
+    attributes and an example caption each, its captions, trained lengths and sampling defaults; --data=DIR
+    [--split=train]: the summary of a HumanML3D-layout folder; --bvh=FILE: how a BVH file maps onto the T2M
+    skeleton (its units, frames, and which source joint each T2M joint comes from); --input=DIR: the sentences
+    of a `t2lm generate` or `t2lm edit` output folder, numbered from 1 as `t2lm edit` counts them, with their
+    frames, how the model understood each, and the method, seed, sampling and model that made it.
     """
-    given = [name for name in ("data", "bvh", "input") if flag_values[name].present]
+    given = [name for name in ("model", "data", "bvh", "input") if flag_values[name].present]
     if len(given) > 1:
-        raise T2LMError(f"give one of --data, --bvh, --input, not {' and '.join('--' + name for name in given)}")
-    if not given:
-        raise T2LMError("give what to describe: --data=DIR (a dataset folder), --bvh=FILE (a BVH file) or "
-                        "--input=DIR (a `t2lm generate` output folder)")
+        raise T2LMError(f"give one of --model, --data, --bvh, --input, not "
+                        f"{' and '.join('--' + name for name in given)}")
+    if flag_values.json and given and given[0] != "model":
+        raise T2LMError(f"--json applies to --model only (got --{given[0]})")
+    if not given or given[0] == "model":
+        _model_info(flag_values.model, flag_values.json)
+        return
     if given[0] != "data":
         for name in ("split", "min_motion_len"):
             if flag_values[name].present:
@@ -119,6 +124,34 @@ def cmd_info(flag_values: flags.FlagValues) -> None:
                                min_motion_len=flag_values.min_motion_len)
     for key, value in dataset.summary().items():
         print(f"{key:>16}: {value:.4f}" if isinstance(value, float) else f"{key:>16}: {value}")
+
+
+def _model_info(folder: str | None, as_json: bool) -> None:
+    """`t2lm info --model=DIR`: what the model knows (`t2lm_jax.models.describe`)."""
+    import json
+
+    from t2lm_jax.generate import load_demo_model
+    from t2lm_jax.models.bundle import load_model
+    from t2lm_jax.models.describe import describe_model, description_lines
+
+    if folder is not None and not folder.strip():
+        raise T2LMError("--model is empty: give a model folder (or leave --model out for the bundled demo model)")
+    description = describe_model(load_demo_model() if folder is None else load_model(folder))
+    if as_json:
+        print(json.dumps(description, indent=2, ensure_ascii=False))
+        return
+    for line in description_lines(description):
+        print(line)
+
+
+def _print_understanding(segments, where: Sequence[str] | None = None) -> None:
+    """One line per sentence the model flagged as outside what it learned (`Understanding.flag_line`)."""
+    for number, segment in enumerate(segments, start=1):
+        understanding = segment.understanding
+        name = where[number - 1] if where is not None else f"sentence {number}"
+        line = understanding.flag_line(name, segment.text) if understanding is not None else None
+        if line:
+            print(line)
 
 
 def _motion_info(folder: Path) -> None:
@@ -163,6 +196,16 @@ def _motion_info(folder: Path) -> None:
     print(f"{folder}: {len(segments)} sentence{'s' if len(segments) != 1 else ''}, {frames} frames "
           f"({frames / fps:.1f} s at {fps:g} fps), method {method}{blend}, seed {seed}, sampling {how}, {model}")
     _print_segments(segments, method, blend_frames=summary.get("blend_frames"))
+    from t2lm_jax.models.caption_index import Understanding
+
+    for number, entry in enumerate(summary["segments"], start=1):
+        understanding = Understanding.from_json(entry, f"{path}: sentence {number}") if isinstance(entry, dict) \
+            else None
+        if understanding is not None and understanding.nearest:
+            verdict = {True: "known", False: "outside what this model learned", None: "no verdict"}[understanding.known]
+            family = understanding.family or "no family"
+            print(f"   sentence {number} understood as {family} ({verdict}); nearest: "
+                  + ", ".join(neighbour.describe() for neighbour in understanding.nearest))
     edits = summary.get("edits")
     if isinstance(edits, list) and edits:
         print(f"edits ({len(edits)}):")
@@ -301,11 +344,14 @@ def cmd_generate(flag_values: flags.FlagValues) -> None:
     generator = Generator.load(flag_values.model, sampling=sampling, method=flag_values.method,
                                blend_frames=flag_values.blend_frames)
     generator.frames(prompts, where, "--blend_frames")  # lengths and cross-fades, before any sampling
+    if flag_values.strict:
+        generator.check_known(prompts, where, "--strict")
     motion = generator.generate(prompts, seed=flag_values.seed)
     generated = time.perf_counter()
     folder = write_outputs(motion, out, overwrite=flag_values.overwrite, formats=formats, what="--out")
     _print_segments([(s.text, s.start, s.end, s.requested_frames, s.frames) for s in motion.segments],
                     motion.method, generator.model.frames_per_code, motion.blend_frames)
+    _print_understanding(motion.segments, where)
     _print_boundaries(motion.boundaries, generator.model.quality_reference)
     files = ", ".join(["segments.json", "codes.npz"] + [name for f in formats for name in FORMAT_FILES[f]])
     blend = f" ({motion.blend_frames}-frame cross-fades)" if motion.blend_frames is not None else ""
@@ -396,6 +442,8 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
         old = motion.segments[index] if operation == "replace" else None
         prompt = Prompt(texts[0] if texts else old.text, lengths[0] if lengths else old.requested_frames)
         generator.frames([prompt], [f"--{operation}={index + 1}"])  # before any sampling
+        if flag_values.strict:
+            generator.check_known([prompt], [f"sentence {index + 1}"], "--strict")
         if operation == "replace":
             report = session.replace(index, prompt.text, prompt.frames, seed=seed)
         else:
@@ -410,6 +458,7 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
     _print_segments([(s.text, s.start, s.end, s.requested_frames, s.frames) for s in edited.segments], "concat",
                     generator.model.frames_per_code)
     print(report.describe())
+    _print_understanding(edited.segments)
     _print_boundaries(edited.boundaries, generator.model.quality_reference)
     print(f"{edited.num_frames} frames ({edited.num_frames / 20:.1f} s at 20 fps) in {folder} "
           f"({time.perf_counter() - started:.1f} s)")
@@ -763,9 +812,16 @@ def _parse_and_run(args: list[str], compilation_cache: bool) -> int:
 def run() -> None:
     """Console-script entry point (also ``python3 -m t2lm_jax.cli``): `main` with JAX's persistent compilation
     cache on (`t2lm_jax.compilation_cache`); the process ends through `t2lm_jax.interrupts.exit_process`."""
+    import os
+
     from t2lm_jax.interrupts import exit_process
 
-    exit_process(main(compilation_cache=True))
+    try:
+        code = main(compilation_cache=True)
+    except BrokenPipeError:  # the reader of stdout left (`t2lm info | head`): stop quietly, as a pipe's writer does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 128 + 13  # what a process ended by SIGPIPE reports
+    exit_process(code)
 
 
 if __name__ == "__main__":

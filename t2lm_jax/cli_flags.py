@@ -103,6 +103,9 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "top_k": partial(flags.DEFINE_integer, "top_k", 0, "Keep the k most likely codes per step (0: all)."),
     "top_p": partial(flags.DEFINE_float, "top_p", 1.0, "Nucleus sampling mass (1: off)."),
     "greedy": partial(flags.DEFINE_bool, "greedy", False, "Take the most likely code at every step."),
+    "strict": partial(flags.DEFINE_bool, "strict", False, "Refuse (exit 2, nothing written) a sentence that is "
+                      "outside what the model learned (the 'understood as' verdict of its caption index)."),
+    "json": partial(flags.DEFINE_bool, "json", False, "Print the description as one JSON object (for tools)."),
     "formats": partial(flags.DEFINE_list, "formats", "npy,gif,bvh,html", "Files to write: npy (joints.npy, "
                        "features.npy), gif, mp4, bvh (T2M skeleton, metres), html (self-contained viewer); "
                        "segments.json and codes.npz (what `t2lm edit` reads) are always written."),
@@ -178,7 +181,11 @@ COMMAND_FLAG_HELP: dict[tuple[str, str], str] = {
     ("info", "split"): "The split of --data to summarise (a SPLIT.txt of the folder); default train.",
     ("evaluate", "split"): "The split of --data to evaluate on (a SPLIT.txt of the folder); default test.",
     ("info", "input"): "A `t2lm generate` (or `t2lm edit`) output folder: print its sentences, numbered from 1, "
-                       "with their frames, and the method, seed, sampling and model that made it.",
+                       "with their frames, how the model understood each, and the method, seed, sampling and model "
+                       "that made it.",
+    ("info", "model"): "A model folder: print what it knows (its families with their attributes and an example "
+                       "caption each, its captions, trained lengths, sampling defaults). `t2lm info` with no flag "
+                       "describes the bundled demo model.",
 }
 COMMAND_FLAG_DEFAULTS: dict[tuple[str, str], object] = {("edit", "seed"): None}  # None: derived (see help)
 
@@ -186,13 +193,13 @@ COMMAND_FLAG_DEFAULTS: dict[tuple[str, str], object] = {("edit", "seed"): None} 
 COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "prepare": ("out", "overwrite", "source", "seed", "per_family", "per_pair", "families", "transitions", "clips", "mirror", "input", "in",
                 "captions"),
-    "info": ("data", "split", "min_motion_len", "bvh", "input"),
+    "info": ("data", "split", "min_motion_len", "bvh", "input", "model", "json"),
     "train": ("config", "workdir", "coordinator_address", "num_processes", "process_id"),
     "export": ("workdir", "out", "overwrite"),
     "generate": ("text", "length", "prompts", "out", "overwrite", "model", "seed", "method", "blend_frames",
-                 *SAMPLING_FLAGS, "formats"),
+                 *SAMPLING_FLAGS, "formats", "strict"),
     "edit": ("input", "in", "out", "overwrite", "model", "replace", "insert", "delete", "move", "text", "length",
-             "seed", "formats"),
+             "seed", "formats", "strict"),
     "render": ("input", "out", "overwrite", "formats", "fps"),
     "import": ("t2mgpt_vq", "data", "out", "overwrite"),
     "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",

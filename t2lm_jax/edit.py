@@ -176,13 +176,15 @@ class MotionSession:
             seed = check_seed(seed, "seed")
             operation += f", seed {seed}"
             codes = self.generator.sentence_codes(list(prompts), jax.random.PRNGKey(seed))
-            fresh = {("new", i): (prompt, c) for i, (prompt, c) in enumerate(zip(prompts, codes))}
+            understood = self.generator.understand([prompt.text for prompt in prompts]) or [None] * len(prompts)
+            fresh = {("new", i): item for i, item in enumerate(zip(prompts, codes, understood))}
         count = len(self.motion.segments)
         order = list(range(start)) + [("new", i) for i in range(len(prompts))] + list(range(stop, count))
         return self._rebuild(operation, order, fresh, began)
 
     def _rebuild(self, operation: str, order: list, fresh: dict, began: float) -> EditReport:
-        """The motion whose sentences are `order` (old indices, or keys of `fresh` = (prompt, codes))."""
+        """The motion whose sentences are `order` (old indices, or keys of `fresh` = (prompt, codes,
+        understanding))."""
         old = self.motion
         decoder = self.generator.model.decoder
         step = decoder.frames_per_code
@@ -191,16 +193,17 @@ class MotionSession:
         frame = 0
         for item in order:
             if item in fresh:
-                prompt, sentence_codes = fresh[item]
+                prompt, sentence_codes, understanding = fresh[item]
                 requested, text = int(prompt.frames), prompt.text.strip()
                 origin.append(np.full(len(sentence_codes), -1))
             else:
                 sentence_codes = old.codes[item]
-                requested, text = old.segments[item].requested_frames, old.segments[item].text
+                segment = old.segments[item]
+                requested, text, understanding = segment.requested_frames, segment.text, segment.understanding
                 origin.append(old_starts[item] + np.arange(len(sentence_codes)))
             codes.append(sentence_codes)
             frames = len(sentence_codes) * step
-            segments.append(Segment(text, frame, frame + frames, requested, frames))
+            segments.append(Segment(text, frame, frame + frames, requested, frames, understanding))
             frame += frames
         origin = np.concatenate(origin)
         joined = np.concatenate(codes, axis=0)

@@ -36,6 +36,7 @@ from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import json_kind, json_shown, staged_folder
 from t2lm_jax.decode import LONG_TERM_METHODS, junction_frames
 from t2lm_jax.models.bundle import T2LMModel, load_model
+from t2lm_jax.models.caption_index import Understanding
 from t2lm_jax.motion.mocap import finite_float32
 from t2lm_jax.motion.representation import features_to_joints
 from t2lm_jax.sampler import SamplingConfig
@@ -57,13 +58,23 @@ class Prompt:
 @dataclasses.dataclass(frozen=True)
 class Segment:
     """Where sentence `text` lies in the output: frames [start, end). requested_frames is what was asked,
-    frames what was generated (rounded to a multiple of l)."""
+    frames what was generated (rounded to a multiple of l). understanding: how the model understood the text
+    (its nearest training captions and the known / outside verdict; None for a model without a caption
+    index)."""
 
     text: str
     start: int
     end: int
     requested_frames: int
     frames: int
+    understanding: Understanding | None = None
+
+    def to_json(self) -> dict:
+        """The sentence's entry of segments.json: text, start, end, requested_frames, frames, and
+        understood_as / known where the model has a caption index."""
+        entry = {"text": self.text, "start": self.start, "end": self.end, "requested_frames": self.requested_frames,
+                 "frames": self.frames}
+        return {**entry, **(self.understanding.to_json() if self.understanding is not None else {})}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -287,6 +298,32 @@ class Generator:
             self._backbone = _text_backbone(self.model.text_backbone)
         return self._backbone
 
+    def understand(self, texts: Sequence[str]) -> list[Understanding] | None:
+        """How the model understands each text: its nearest training captions and the verdict, known or
+        outside what this model learned (`t2lm_jax.models.caption_index`); None for a model without a caption
+        index."""
+        index = self.model.caption_index
+        if index is None:
+            return None
+        return index.understand(np.asarray(self.backbone.embed([text.strip() for text in texts]), np.float32))
+
+    def check_known(self, prompts: Sequence[Prompt], where: Sequence[str] | None = None,
+                    flag: str = "strict") -> list[Understanding]:
+        """T2LMError unless every prompt is known to the model (what --strict asks): for the first sentence
+        outside what it learned, for a model without a caption index, or one whose index has no threshold."""
+        names = [f"sentence {index + 1}" for index in range(len(prompts))] if where is None else list(where)
+        understood = self.understand([prompt.text for prompt in prompts])
+        if understood is None:
+            raise T2LMError(f"{flag}: the model has no caption index ({self.model.folder or 'a model in memory'}), "
+                            f"so it cannot tell which sentences it knows; write one with `t2lm export`")
+        for name, prompt, understanding in zip(names, prompts, understood):
+            if understanding.known is None:
+                raise T2LMError(f"{flag}: the model's caption index has no calibrated threshold (run "
+                                f"experiments/understanding.py on the model folder)")
+            if understanding.known is False:
+                raise T2LMError(f"{understanding.flag_line(name, prompt.text.strip())} ({flag})")
+        return understood
+
     def frames(self, prompts: Sequence[Prompt], where: Sequence[str] | None = None,
                blend_flag: str = "blend_frames") -> list[int]:
         """The length policy: each prompt's length, which must lie in the model's trained range [min_frames,
@@ -374,8 +411,9 @@ class Generator:
         features, spans = self.decode(code_segments)
         spans = _sentence_spans(len(features), spans, self.method)
         joints = np.asarray(features_to_joints(features, joints_num=self.model.joints_num), np.float32)
-        segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n))
-                    for prompt, (start, end), n in zip(prompts, spans, frames)]
+        understood = self.understand([prompt.text for prompt in prompts]) or [None] * len(prompts)
+        segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n), understanding)
+                    for prompt, (start, end), n, understanding in zip(prompts, spans, frames, understood)]
         return GeneratedMotion(features, joints, code_segments, segments, self.method, int(seed), self.sampling,
                                self.model.fingerprint, sentence_boundaries(joints, segments, self.model),
                                int(self.blend_frames) if self.method == "blend" else None)
@@ -403,7 +441,8 @@ def sentence_boundaries(joints: np.ndarray, segments: Sequence[Segment], model: 
 def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bool = False,
                   formats: Sequence[str] | None = None, fps: int = FPS, extra: dict | None = None,
                   what: str = "out") -> Path:
-    """Writes OUT/segments.json (text, start, end, requested and generated frames of each sentence; fps, method,
+    """Writes OUT/segments.json (text, start, end, requested and generated frames of each sentence, and how the
+    model understood it where it has a caption index: understood_as, known; fps, method,
     seed, sampling, the model's fingerprint, the quality of every boundary, blend_frames for a blend; `extra`
     entries), OUT/codes.npz (every sentence's codes: `codes`
     int32 [sum Tz_i, K] and `lengths` [N], what `t2lm edit` re-decodes from) and the motion in `formats`
@@ -418,7 +457,7 @@ def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bo
         summary = {
             "fps": fps, "frames": motion.num_frames, "method": motion.method, "seed": motion.seed,
             "sampling": dataclasses.asdict(motion.sampling), "model_fingerprint": motion.model_fingerprint,
-            "segments": [dataclasses.asdict(segment) for segment in motion.segments],
+            "segments": [segment.to_json() for segment in motion.segments],
             "boundaries": list(motion.boundaries),
             **({"blend_frames": motion.blend_frames} if motion.blend_frames is not None else {}), **(extra or {}),
         }
@@ -426,7 +465,8 @@ def write_outputs(motion: GeneratedMotion, out: str | os.PathLike, overwrite: bo
         np.savez(staging / CODES_FILE, codes=np.concatenate(motion.codes, axis=0).astype(np.int32),
                  lengths=np.array([len(c) for c in motion.codes], np.int64))
         write_motion_files(staging, motion.joints, fps, [(s.text, s.start, s.end) for s in motion.segments],
-                           formats, features=motion.features, boundaries=motion.boundaries)
+                           formats, features=motion.features, boundaries=motion.boundaries,
+                           notes=[s.understanding.note() if s.understanding else None for s in motion.segments])
     return out
 
 
@@ -464,7 +504,8 @@ def read_outputs(folder: str | os.PathLike, generator: "Generator | None" = None
     summary = read_json(summary_path, "segments file")
     try:
         segments = [Segment(stored_text(s["text"]), int(s["start"]), int(s["end"]), int(s["requested_frames"]),
-                            int(s["frames"])) for s in summary["segments"]]
+                            int(s["frames"]), Understanding.from_json(s, f"{summary_path}: sentence {number}"))
+                    for number, s in enumerate(summary["segments"], start=1)]
         unknown = sorted(set(summary["sampling"]) - set(SamplingConfig.__dataclass_fields__))
         if unknown:
             raise TypeError(f"unknown sampling keys {unknown}")

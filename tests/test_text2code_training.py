@@ -17,7 +17,7 @@ from t2lm_jax.corpus.build import build_starter_corpus
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.files import MANIFEST, staged_folder
 from t2lm_jax.generate import Generator, Prompt, parse_prompts_file, write_outputs
-from t2lm_jax.models.bundle import load_model
+from t2lm_jax.models.bundle import load_model, model_fingerprint
 from t2lm_jax.motion.representation import mirror_features
 from t2lm_jax.sampler import SamplingConfig
 from t2lm_jax.text.select import load_text_backbone
@@ -174,6 +174,14 @@ def test_export_round_trips_the_checkpoint_arrays(runs, model_dir):
     assert reference["split"] == "train" and reference["windows"] > 0
     assert all(reference[name]["median"] <= reference[name]["p99"] for name in
                ("peak_jerk", "foot_skating", "penetration", "root_speed_jump"))
+    # The caption index of the training captions (uncalibrated), by the same backbone as the code set.
+    code_set = CodeSet.load(runs["t2m"] / "codes_train.npz")
+    index = model.caption_index
+    assert index is not None and index.threshold is None and index.captions_total == len(code_set.texts)
+    assert set(index.texts) <= set(code_set.texts) and index.backbone == "minilm"
+    rows = [code_set.texts.index(text) for text in index.texts[:5]]
+    np.testing.assert_allclose(index.scores(code_set.text_emb[rows]).max(axis=1), 1.0, atol=0.03)
+    assert model_fingerprint(model_dir) == model.fingerprint
     with pytest.raises(T2LMError, match="exists and is not empty"):
         stage.export_model(runs["t2m"], model_dir)
 

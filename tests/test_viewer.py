@@ -1,5 +1,7 @@
 """The HTML viewer in headless Chromium (Debian's chromium driven by playwright): it opens with no console error
-and no request, is not blank, animates, shows the sentence playing, and its controls work."""
+and no request, is not blank, animates, shows the sentence playing, and its controls work; a sentence with a note
+(outside what the model learned) is marked on the scrub bar and in the caption while it plays, and a note is
+text, whatever it holds. The checks of the page's data need no browser."""
 
 from __future__ import annotations
 
@@ -12,9 +14,13 @@ import pytest
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.render.viewer import viewer_html, write_viewer
 
-playwright_api = pytest.importorskip("playwright.sync_api")
+try:
+    import playwright.sync_api as playwright_api
+except ImportError:
+    playwright_api = None
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (Debian: apt-get install chromium)")
+browser_test = pytest.mark.skipif(playwright_api is None or CHROMIUM is None,
+                                  reason="needs playwright and chromium on PATH (Debian: apt-get install chromium)")
 
 
 def walking_motion(frames: int = 80) -> np.ndarray:
@@ -48,6 +54,7 @@ def test_page_is_self_contained_and_checks_its_input(tmp_path):
     assert not (tmp_path / "m.html").exists()
 
 
+@browser_test
 def test_viewer_plays_in_headless_chromium(tmp_path):
     path = write_viewer(walking_motion(), tmp_path / "motion.html", 20,
                         [("a person walks forward", 0, 40), ("then waves both hands", 40, 80)])
@@ -102,3 +109,128 @@ def test_flagged_boundaries_are_marked_on_the_scrub_bar():
     data = json.loads(page.split('<script type="application/json" id="motion">')[1].split("</script>")[0])
     assert data["flagged"] == [{"frame": 20, "text": "transition at 1.00 s outside the training data: "
                                                      "peak_jerk, root_speed_jump"}]
+
+
+def page_data(page: str) -> dict:
+    return json.loads(page.split('<script type="application/json" id="motion">')[1].split("</script>")[0])
+
+
+NOTE = "outside what this model learned; nearest: 'a person sits down on the floor' 0.61"
+THREE = [("a person walks forward", 0, 30), ("a person swims", 30, 60), ("then waves both hands", 60, 80)]
+
+
+def open_page(driver, path):
+    """A headless page at `path` and the list its console errors and page errors go to."""
+    errors = []
+    browser = driver.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+    page = browser.new_page(viewport={"width": 900, "height": 700})
+    page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.goto(path.as_uri())
+    page.wait_for_function("document.body.dataset.frame !== undefined", timeout=10_000)
+    page.keyboard.press("Space")  # paused: the frame is where the scrub bar puts it
+    return browser, page, errors
+
+
+def seek(page, frame: int) -> None:
+    page.eval_on_selector("#scrub", f"(el) => {{ el.value = '{frame}'; el.dispatchEvent(new Event('input')); }}")
+    page.wait_for_function(f"document.body.dataset.frame === '{frame}'", timeout=5_000)
+
+
+def caption_state(page) -> tuple[str, str | None, int]:
+    """The caption's text, its data-outside attribute and how many note elements it holds."""
+    return (page.inner_text("#caption"), page.get_attribute("#caption", "data-outside"),
+            page.locator("#caption .outside-note").count())
+
+
+@browser_test
+def test_a_sentence_outside_what_the_model_learned_is_marked_in_chromium(tmp_path):
+    path = write_viewer(walking_motion(), tmp_path / "motion.html", 20, THREE, notes=[None, NOTE, None])
+    with playwright_api.sync_playwright() as driver:
+        browser, page, errors = open_page(driver, path)
+        bar = page.evaluate("""() => [...document.querySelectorAll('#segments .seg')].map((el) => ({
+            outside: el.classList.contains('outside'), attribute: el.dataset.outside || null, title: el.title,
+            text: el.innerText, image: getComputedStyle(el).backgroundImage,
+            colour: getComputedStyle(el).backgroundColor }))""")
+        seek(page, 10)
+        first = caption_state(page)
+        seek(page, 45)
+        second = caption_state(page)
+        note_text = page.inner_text("#caption .outside-note")
+        seek(page, 70)
+        third = caption_state(page)
+        seek(page, 30)  # the first frame of sentence 2 again, from sentence 3
+        again = caption_state(page)
+        browser.close()
+    assert errors == []
+    assert [segment["outside"] for segment in bar] == [False, True, False]
+    assert [segment["attribute"] for segment in bar] == [None, "true", None]
+    assert NOTE in bar[1]["title"] and bar[1]["title"].startswith("a person swims")
+    assert bar[0]["title"] == "a person walks forward" and bar[2]["title"] == "then waves both hands"
+    assert bar[1]["text"].startswith("?") and "gradient" in bar[1]["image"]  # hatched, a "?" first
+    assert bar[0]["image"] == bar[2]["image"] == "none" and bar[0]["text"] == "a person walks forward"
+    assert all(segment["colour"] not in ("", "rgba(0, 0, 0, 0)") for segment in bar)  # still coloured
+    assert first == ("a person walks forward", None, 0)
+    assert second[0].startswith("a person swims \u2014") and second[0].endswith(NOTE) and second[1:] == ("true", 1)
+    assert note_text == NOTE
+    assert third == ("then waves both hands", None, 0)
+    assert again == second
+
+
+@browser_test
+def test_a_note_is_text_whatever_it_holds(tmp_path):
+    note = "</script><b>x</b>\"' <!--<script> & \u2028 end"
+    sentences = [("one </script><i>y</i>", 0, 40), ("two", 40, 80)]
+    path = write_viewer(walking_motion(), tmp_path / "motion.html", 20, sentences, notes=[note, None])
+    assert page_data(path.read_text(encoding="utf-8"))["segments"][0]["note"] == note
+    with playwright_api.sync_playwright() as driver:
+        browser, page, errors = open_page(driver, path)
+        seek(page, 5)
+        state = caption_state(page)
+        note_text = page.inner_text("#caption .outside-note")
+        title = page.get_attribute("#segments .seg.outside", "title")
+        injected = page.evaluate("document.querySelectorAll('#caption b, #caption i, #segments b, #segments i').length")
+        seek(page, 50)  # the page goes on working: the next sentence, then playing again
+        after = caption_state(page)
+        page.keyboard.press("Space")
+        page.wait_for_function("document.body.dataset.frame !== '50'", timeout=5_000)
+        browser.close()
+    assert errors == []
+    assert state[0].startswith("one </script><i>y</i> \u2014") and state[1:] == ("true", 1)
+    assert note_text.replace("\u2028", "\n").split() == note.replace("\u2028", "\n").split()
+    assert title.endswith(note) and injected == 0
+    assert after == ("two", None, 0)
+
+
+def test_notes_are_one_per_segment(tmp_path):
+    joints = walking_motion()
+    with pytest.raises(T2LMError, match=r"notes: 2 notes for 3 segments"):
+        viewer_html(joints, 20, THREE, notes=[None, NOTE])
+    with pytest.raises(T2LMError, match=r"notes: 4 notes for 3 segments"):
+        write_viewer(joints, tmp_path / "m.html", 20, THREE, notes=[None, NOTE, None, None])
+    with pytest.raises(T2LMError, match=r"notes: 1 notes for 0 segments"):
+        viewer_html(joints, 20, None, notes=[NOTE])
+    with pytest.raises(T2LMError, match=r"notes\[1\]"):
+        viewer_html(joints, 20, THREE, notes=[None, 0.61, None])
+    with pytest.raises(T2LMError, match="notes"):
+        viewer_html(joints, 20, THREE, notes=NOTE)
+    assert not (tmp_path / "m.html").exists()
+    for empty in ((), [], None):  # no notes: every sentence known, the page as before
+        assert [s["note"] for s in page_data(viewer_html(joints, 20, THREE, notes=empty))["segments"]] == [None] * 3
+    assert [s["note"] for s in page_data(viewer_html(joints, 20, THREE, notes=("", NOTE, None)))["segments"]] \
+        == [None, NOTE, None]
+
+
+def test_write_motion_files_passes_the_notes_to_the_viewer(tmp_path):
+    from t2lm_jax.render.formats import write_motion_files
+
+    written = write_motion_files(tmp_path, walking_motion(), 20.0, THREE, formats=("html",),
+                                 notes=[None, NOTE, None])
+    assert written == ["motion.html"]
+    data = page_data((tmp_path / "motion.html").read_text(encoding="utf-8"))
+    assert [(s["text"], s["note"]) for s in data["segments"]] == [(text, note) for (text, _, _), note
+                                                                  in zip(THREE, [None, NOTE, None])]
+    (tmp_path / "motion.html").unlink()
+    write_motion_files(tmp_path, walking_motion(), 20.0, THREE, formats=("html",))
+    assert [s["note"] for s in page_data((tmp_path / "motion.html").read_text(encoding="utf-8"))["segments"]] \
+        == [None] * 3

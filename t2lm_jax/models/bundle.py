@@ -6,6 +6,8 @@ one of these).
     DIR/vqvae.safetensors     "params/..." (encoder, decoder, ...), "codebooks" [K, C, d/K],
                               "normalization/mean", "normalization/std" [D]
     DIR/text2code.safetensors "params/..." of `Text2Code`
+    DIR/captions.safetensors  optional: the caption index of what the model knows
+                              (`t2lm_jax.models.caption_index`), read on first use
 
 Weights are float32 safetensors keyed by '/'-joined pytree paths; configs are the frozen dataclasses as JSON.
 A folder is written into a temporary sibling and renamed into place, so a failed save leaves nothing behind.
@@ -67,6 +69,17 @@ class T2LMModel:
     info: dict = dataclasses.field(default_factory=dict)
     fingerprint: str = ""
     quality_reference: dict | None = None
+    folder: Path | None = None  # where `load_model` read it (None for a model built in memory)
+    captions: Any = None  # a `CaptionIndex` held in memory (export writes it); else read from `folder`
+
+    @functools.cached_property
+    def caption_index(self):
+        """The model's `CaptionIndex` (its folder's captions.safetensors, read on first use), or None."""
+        if self.captions is not None or self.folder is None:
+            return self.captions
+        from t2lm_jax.models.caption_index import read_caption_index
+
+        return read_caption_index(self.folder, self.text_backbone, self.info.get("text_weights_sha256"))
 
     @classmethod
     def of(cls, vqvae: VQVAE, params, extra, mean, std, text2code: Text2CodeConfig, text2code_params,
@@ -250,6 +263,10 @@ def save_model(model: T2LMModel, folder: str | os.PathLike, overwrite: bool = Fa
         (staging / MODEL_FILE).write_text(json.dumps(description, indent=2, sort_keys=True) + "\n")
         if model.quality_reference is not None:
             (staging / QUALITY_FILE).write_text(json.dumps(model.quality_reference, indent=2) + "\n")
+        if model.captions is not None:
+            from t2lm_jax.models.caption_index import INDEX_FILE
+
+            model.captions.save(staging / INDEX_FILE)
     return folder
 
 
@@ -321,7 +338,7 @@ def load_model(folder: str | os.PathLike) -> T2LMModel:
     return T2LMModel(vqvae=vqvae, encoder_params=params["encoder"], decoder=decoder,
                      sampler=CodeSampler(text2code, text2code_params), text_backbone=text_backbone,
                      min_frames=min_frames, max_frames=max_frames, info=info, fingerprint=model_fingerprint(folder),
-                     quality_reference=read_quality_reference(folder))
+                     quality_reference=read_quality_reference(folder), folder=folder)
 
 
 def read_quality_reference(folder: str | os.PathLike) -> dict | None:

@@ -46,10 +46,12 @@ def check_formats(formats: Sequence[str], flag: str = "--formats") -> tuple[str,
 
 def write_motion_files(folder: Path, joints: np.ndarray, fps: float, segments: Sequence[tuple] = (),
                        formats: Sequence[str] = DEFAULT_FORMATS, features: Optional[np.ndarray] = None,
-                       title: Optional[str] = None, boundaries: Sequence[dict] = ()) -> list[str]:
+                       title: Optional[str] = None, boundaries: Sequence[dict] = (),
+                       notes: Sequence[Optional[str]] = ()) -> list[str]:
     """Writes `joints` [T, J, 3] (and `features` [T, D]) in `formats` into `folder` (an existing, fresh folder:
     `files.staged_folder`'s staging); `segments` [(text, start, end)] caption the pictures. Returns the names of
-    the files written. `boundaries` (`motion.quality.boundary_report`): flagged ones are marked in the viewer."""
+    the files written. `boundaries` (`motion.quality.boundary_report`): flagged ones are marked in the viewer;
+    `notes` (one per segment, None for none): sentences the model flagged, marked in the viewer."""
     formats = check_formats(formats)
     folder = Path(folder)
     joints = np.asarray(joints, np.float32)
@@ -72,7 +74,7 @@ def write_motion_files(folder: Path, joints: np.ndarray, fps: float, segments: S
         from t2lm_jax.render.viewer import write_viewer
 
         write_viewer(joints, folder / "motion.html", fps, segments, title=title or "t2lm motion",
-                     boundaries=boundaries)
+                     boundaries=boundaries, notes=notes)
         written.append("motion.html")
     if "gif" in formats:
         from t2lm_jax.render.stick import render_gif

@@ -9,6 +9,11 @@ root's trail on the floor (the part already walked solid), the body (left limbs 
 the colour of the sentence playing), and the current sentence above. Controls: space or the button plays and
 pauses, the scrub bar (coloured by sentence, each captioned) seeks, dragging orbits, the wheel zooms, and
 "follow" keeps the camera on the body. It plays in real time at `fps`, looping.
+
+A sentence given a note (`notes`, e.g. the model's "outside what this model learned; nearest: ..." for a sentence
+far from its training captions) is marked: its part of the scrub bar is hatched, starts with a "?" and has the
+note in its tooltip (`.seg.outside`, `data-outside="true"`), and while it plays the caption reads
+"TEXT — ? NOTE" (`#caption[data-outside="true"]`, the note in `#caption .outside-note`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion.skeleton import Skeleton
 from t2lm_jax.render.scene import CENTRE_COLOUR, LEFT_COLOUR, RIGHT_COLOUR, SEGMENT_COLOURS, chain_side, head_joint
 from t2lm_jax.render.stick import (
@@ -46,6 +52,13 @@ _PAGE = """<!DOCTYPE html>
  #bar input { position: absolute; left: 0; top: 18px; width: 100%; margin: 0; }
  .seg { position: absolute; top: 0; height: 16px; overflow: hidden; white-space: nowrap; font-size: 11px;
         color: #fff; padding: 1px 3px; box-sizing: border-box; border-right: 1px solid #fff; }
+ .seg.outside { background-image: repeating-linear-gradient(135deg, rgba(255,255,255,0.35) 0 2px,
+        transparent 2px 6px); outline: 1px dashed #222; outline-offset: -1px; text-shadow: 0 0 2px #000; }
+ .seg .seg-mark { display: inline-block; margin-right: 3px; padding: 0 3px; border-radius: 6px; background: #222;
+        color: #fff; font-weight: 700; }
+ #caption .outside-mark { display: inline-block; min-width: 1.1em; text-align: center; border-radius: 50%;
+        background: #222; color: #fff; font-size: 12px; }
+ #caption .outside-note { font-weight: 400; font-style: italic; color: #444; }
  .flag { position: absolute; top: -4px; width: 0; height: 24px; border-left: 3px solid #d00; cursor: help; }
  #clock { font-variant-numeric: tabular-nums; min-width: 9em; text-align: right; }
  button { font: inherit; }
@@ -76,9 +89,32 @@ const barEl = document.getElementById("segments");
 M.segments.forEach((s, i) => {
   const div = document.createElement("div");
   div.className = "seg"; div.textContent = s.text; div.title = s.text;
+  if (s.note) {  // a sentence outside what the model learned: hatched, a "?" first, the note as tooltip
+    const mark = document.createElement("span");
+    mark.className = "seg-mark"; mark.textContent = "?";
+    div.classList.add("outside"); div.dataset.outside = "true"; div.title = s.text + " \u2014 " + s.note;
+    div.insertBefore(mark, div.firstChild);
+  }
+  div.dataset.segment = String(i);
   div.style.left = (100 * s.start / T) + "%"; div.style.width = (100 * (s.end - s.start) / T) + "%";
-  div.style.background = s.colour; barEl.appendChild(div);
+  div.style.backgroundColor = s.colour; barEl.appendChild(div);
 });
+let captionShown = null;
+function showCaption(s) {  // the sentence playing (s: its index, -1 for none) and, for a marked one, its note
+  if (s === captionShown) return;
+  captionShown = s;
+  const seg = s >= 0 ? M.segments[s] : null;
+  captionEl.textContent = seg ? seg.text : ""; captionEl.style.color = seg ? seg.colour : "#222";
+  if (seg && seg.note) {
+    const mark = document.createElement("span"), note = document.createElement("span");
+    mark.className = "outside-mark"; mark.textContent = "?"; mark.title = seg.note;
+    note.className = "outside-note"; note.textContent = seg.note;
+    captionEl.append(" \u2014 ", mark, " ", note);
+    captionEl.dataset.outside = "true";
+  } else {
+    delete captionEl.dataset.outside;
+  }
+}
 M.flagged.forEach((b) => {  // boundaries whose transition lies outside the training data
   const mark = document.createElement("div");
   mark.className = "flag"; mark.title = b.text; mark.style.left = (100 * b.frame / T) + "%";
@@ -125,7 +161,7 @@ function draw() {
   }
   const head = project(joint(frame, M.head), c, w, h);
   ctx.fillStyle = spine; ctx.beginPath(); ctx.arc(head[0], head[1], 8, 0, 2 * Math.PI); ctx.fill();
-  captionEl.textContent = s >= 0 ? M.segments[s].text : ""; captionEl.style.color = s >= 0 ? M.segments[s].colour : "#222";
+  showCaption(s);
   clockEl.textContent = (frame / M.fps).toFixed(2) + " s (" + (frame + 1) + "/" + T + ")";
   scrub.value = String(frame);
   document.body.dataset.frame = String(frame);
@@ -157,16 +193,37 @@ requestAnimationFrame(tick);
 """
 
 
+def _check_notes(notes, num_segments: int) -> list[Optional[str]]:
+    """`notes` as one entry per segment (None for a sentence without a note); T2LMError for a count other than
+    the segments' or an entry that is not a string or None."""
+    if notes is None:
+        notes = ()
+    if isinstance(notes, (str, bytes)):
+        raise T2LMError("notes must be a list of one note (a string or None) per segment, got a string")
+    notes = list(notes)
+    if not notes:
+        return [None] * num_segments
+    if len(notes) != num_segments:
+        raise T2LMError(f"notes: {len(notes)} notes for {num_segments} segments (one per segment, None for none)")
+    for index, note in enumerate(notes):
+        if note is not None and not isinstance(note, str):
+            raise T2LMError(f"notes[{index}]: a note must be a string or None, got {type(note).__name__}")
+    return [note or None for note in notes]
+
+
 def viewer_html(joints, fps: float = 20.0, segments: Optional[Sequence[Segment]] = None, *,
                 title: str = "t2lm motion", skeleton: Optional[Skeleton] = None,
-                boundaries: Sequence[dict] = ()) -> str:
+                boundaries: Sequence[dict] = (), notes: Sequence[Optional[str]] = ()) -> str:
     """The viewer page (see the module doc) of joints [T, J, 3] (metres, Y up) as a string. `boundaries`:
     `motion.quality.boundary_report` entries; those with flags get a red mark on the scrub bar (its tooltip
-    names the measures outside the training data)."""
+    names the measures outside the training data). `notes`: one per segment (None or "" for a sentence the
+    model knows, a string for one it flagged), or empty for none; a flagged sentence is marked on the bar and
+    in the caption."""
     joints = _check_joints(joints)
     skeleton = _skeleton(joints, skeleton)
     fps = _check_fps(fps)
     segments = _check_segments(segments, joints.shape[0])
+    notes = _check_notes(notes, len(segments))
     floor = joints[..., [0, 2]].reshape(-1, 2)
     step = 0.5
     lo = np.floor((floor.min(0) - 1.0) / step) * step
@@ -179,7 +236,7 @@ def viewer_html(joints, fps: float = 20.0, segments: Optional[Sequence[Segment]]
         "sides": [chain_side(skeleton, chain) for chain in skeleton.kinematic_chains],
         "head": int(head_joint(skeleton)),
         "segments": [{"text": text, "start": int(start), "end": int(end),
-                      "colour": SEGMENT_COLOURS[index % len(SEGMENT_COLOURS)]}
+                      "colour": SEGMENT_COLOURS[index % len(SEGMENT_COLOURS)], "note": notes[index]}
                      for index, (text, start, end) in enumerate(segments)],
         "grid": {"lo": lo.tolist(), "hi": hi.tolist(), "step": step},
         "centre": [float((root[:, 0].min() + root[:, 0].max()) / 2), 0.9,
@@ -190,16 +247,18 @@ def viewer_html(joints, fps: float = 20.0, segments: Optional[Sequence[Segment]]
                              + ", ".join(entry["flags"])}
                     for entry in boundaries if entry.get("flags") and 0 <= int(entry["frame"]) < joints.shape[0]],
     }
-    text = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")  # no "</script>" inside the block
+    # Every "<" (only ever inside a JSON string) as \u003c: no "</script>" and no "<!--" inside the block.
+    text = json.dumps(data, separators=(",", ":")).replace("<", "\\u003c")
     return _PAGE.replace("__TITLE__", html.escape(title)).replace("__DATA__", text)
 
 
 def write_viewer(joints, path: PathLike, fps: float = 20.0, segments: Optional[Sequence[Segment]] = None, *,
                  title: str = "t2lm motion", skeleton: Optional[Skeleton] = None,
-                 boundaries: Sequence[dict] = ()) -> Path:
-    """Writes the viewer page of joints [T, J, 3] to `path` (.html), atomically; returns the path."""
+                 boundaries: Sequence[dict] = (), notes: Sequence[Optional[str]] = ()) -> Path:
+    """Writes the viewer page of joints [T, J, 3] to `path` (.html), atomically; returns the path. `notes`: as
+    `viewer_html`'s."""
     path = _check_path(path, ".html")
-    page = viewer_html(joints, fps, segments, title=title, skeleton=skeleton, boundaries=boundaries)
+    page = viewer_html(joints, fps, segments, title=title, skeleton=skeleton, boundaries=boundaries, notes=notes)
     return _atomic_write(path, lambda tmp: Path(tmp).write_text(page, encoding="utf-8"))
 
 

@@ -262,7 +262,8 @@ def export_model(workdir: str | os.PathLike, out: str | os.PathLike, step: int |
                  overwrite: bool = False) -> Path:
     """Writes the model folder (`t2lm_jax.models.bundle`) of a text-to-code run: its checkpoint (newest by
     default), the VQ-VAE checkpoint its codes were made from, that VQ-VAE's Mean/Std, the text backbone and
-    the frame range of the training windows. Returns the folder."""
+    the frame range of the training windows, and the caption index of its training captions (uncalibrated:
+    experiments/understanding.py records the verdict's threshold). Returns the folder."""
     from t2lm_jax.models.bundle import T2LMModel, save_model
 
     workdir = Path(workdir)
@@ -287,5 +288,10 @@ def export_model(workdir: str | os.PathLike, out: str | os.PathLike, step: int |
                          config.text.backbone, min_frames, max_frames, info)
     from t2lm_jax.motion.quality import dataset_reference_levels
 
+    from t2lm_jax.models.caption_index import build_caption_index, caption_labels
+
     reference = dataset_reference_levels(codes.meta["data_root"], config.data.train_split)
-    return save_model(dataclasses.replace(model, quality_reference=reference), out, overwrite=overwrite)
+    captions = build_caption_index(codes.texts, codes.text_emb, caption_labels(codes.meta["data_root"],
+                                   config.data.train_split), config.text.backbone, codes.meta["text_weights_sha256"])
+    return save_model(dataclasses.replace(model, quality_reference=reference, captions=captions), out,
+                      overwrite=overwrite)
