@@ -30,13 +30,19 @@ def readme_main_command() -> list[str]:
 
 def test_the_demo_model_is_small_and_complete():
     files = {path.name: path.stat().st_size for path in DEMO_MODEL_DIR.iterdir() if path.name != MANIFEST}
-    assert set(files) == {"model.json", "vqvae.safetensors", "text2code.safetensors", "quality_reference.json"}
+    assert set(files) == {"model.json", "vqvae.safetensors", "text2code.safetensors", "quality_reference.json",
+                          "captions.safetensors"}
     assert sum(files.values()) < 40 * 2**20, files
+    assert files["captions.safetensors"] <= 5 * 2**20, files  # what the model knows, compact
     model = load_demo_model()
     assert model.text_backbone == "minilm" and model.frames_per_code == 4
     assert model.decoder.config.input_dim == 263 and model.min_frames >= 4 and model.max_frames <= 196
     description = json.loads((DEMO_MODEL_DIR / "model.json").read_text())
     assert description["info"]["t2m_step"] > 0 and description["info"]["vqvae_step"] > 0
+    index = model.caption_index  # calibrated (experiments/understanding.py) on the held-out sets
+    assert index is not None and index.threshold is not None and index.calibration["met"]
+    assert index.calibration["known_rate"] >= 0.95 and index.calibration["outside_rate"] >= 0.90
+    assert index.calibration["outside"] >= 80 and index.captions_total > len(index.texts) > 1000
 
 
 def _root_travel(joints: np.ndarray, start: int, end: int) -> float:
@@ -58,6 +64,7 @@ def test_readme_main_command_writes_a_motion_that_follows_its_sentences(tmp_path
     segments = summary["segments"]
     texts = [arg.split("=", 1)[1] for arg in argv if arg.startswith("--text=")]
     assert [s["text"] for s in segments] == texts and len(texts) == 3
+    assert [s["known"] for s in segments] == [True] * 3  # and no "outside what this model learned" line
     assert segments[0]["start"] == 0 and segments[-1]["end"] == len(joints) == len(features)
     assert all(a["end"] == b["start"] for a, b in zip(segments, segments[1:]))
     assert joints.shape == (len(joints), 22, 3) and joints.dtype == np.float32 and np.isfinite(joints).all()
