@@ -27,6 +27,7 @@ it does not change what an edited motion is checked against.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import os
 import warnings
@@ -380,17 +381,22 @@ def read_caption_index(folder: str | os.PathLike, backbone: str | None = None,
     path = Path(folder) / INDEX_FILE
     if not path.is_file():
         return None
+
+    def unusable(problem: str) -> None:
+        warnings.warn_explicit(  # one line: the message names the file, and no source line is shown
+            f"{problem}; sentences get no 'understood as' verdict (rebuild it: t2lm export, then "
+            f"python3 experiments/understanding.py --model={folder})", RuntimeWarning, __name__,
+            inspect.currentframe().f_lineno)
+
     try:
         index = CaptionIndex.load(path)
     except T2LMError as error:
-        warnings.warn(f"{error}; sentences get no 'understood as' verdict (rebuild it with `t2lm export`)",
-                      RuntimeWarning, stacklevel=2)
+        unusable(str(error))
         return None
     if (backbone is not None and index.backbone != backbone) or (
             text_weights_sha256 and index.text_weights_sha256 and index.text_weights_sha256 != text_weights_sha256):
-        warnings.warn(f"{path}: made with the text backbone {index.backbone!r} ({index.text_weights_sha256[:12]}), "
-                      f"not the model's {backbone!r}; sentences get no 'understood as' verdict", RuntimeWarning,
-                      stacklevel=2)
+        unusable(f"{path}: made with the text backbone {index.backbone!r} ({index.text_weights_sha256[:12]}), not "
+                 f"the model's {backbone!r}")
         return None
     return index
 
