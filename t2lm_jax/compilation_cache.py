@@ -21,11 +21,11 @@ made is not used (one line). Entries of JAX's own format (``<key>-cache``) in th
 from __future__ import annotations
 
 import hashlib
-import inspect
 import os
 import tempfile
-import warnings
 from pathlib import Path
+
+from t2lm_jax.errors import warn_line
 
 CACHE_ENV = "T2LM_JAX_CACHE"
 OFF = ("", "0", "off", "false", "no")
@@ -35,7 +35,7 @@ ENTRY_MAGIC = b"t2lm_jax compilation cache entry/1\n"
 
 def _warn(message: str) -> None:
     """`message` as a RuntimeWarning of one line (no source line printed under it: the message names the file)."""
-    warnings.warn_explicit(message, RuntimeWarning, __name__, inspect.currentframe().f_back.f_lineno)
+    warn_line(message, __name__)
 
 
 def pack_entry(key: str, value: bytes) -> bytes:

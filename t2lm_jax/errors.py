@@ -35,3 +35,13 @@ def first_line(error: BaseException, limit: int | None = 200) -> str:
     lines = [line.strip() for line in str(error).splitlines() if line.strip()]
     text = lines[0] if lines else type(error).__name__
     return text if limit is None or len(text) <= limit else text[: limit - 3] + "..."
+
+
+def warn_line(message: str, module: str) -> None:
+    """`message` as one line of RuntimeWarning, attributed to `module` (its name, not a file, so no source line
+    is printed under it) at the caller's line: how derived data that cannot be read says so (the caches, a model
+    folder's quality reference and caption index). The message names the file."""
+    import inspect
+    import warnings
+
+    warnings.warn_explicit(message, RuntimeWarning, module, inspect.currentframe().f_back.f_lineno)

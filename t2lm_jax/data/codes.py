@@ -23,10 +23,8 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import json
 import logging
-import warnings
 from pathlib import Path
 from typing import Callable, Mapping, Optional, Protocol, Sequence
 
@@ -35,7 +33,7 @@ from tqdm.auto import tqdm
 
 from t2lm_jax.data.batching import mirror_permutation
 from t2lm_jax.data.humanml3d import HumanML3DDataset
-from t2lm_jax.errors import T2LMError, first_line
+from t2lm_jax.errors import T2LMError, first_line, warn_line
 from t2lm_jax.files import atomic_write
 
 logger = logging.getLogger("t2lm_jax.data")
@@ -269,8 +267,7 @@ def cached_code_set(path: Path, dataset: HumanML3DDataset, encoder: WindowEncode
         try:
             stored = CodeSet.load(path)
         except T2LMError as error:  # derived data: computed again, and the file replaced
-            warnings.warn_explicit(f"{error}; computing it again", RuntimeWarning, __name__,
-                                   inspect.currentframe().f_lineno)  # one line: the message names the file
+            warn_line(f"{error}; computing it again", __name__)
             stored = None
         if stored is not None and stored.meta == meta:
             logger.info("reusing %s (%d windows, %d items)", path, len(stored.lengths), len(stored))

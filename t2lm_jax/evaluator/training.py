@@ -59,7 +59,7 @@ import optax
 
 from t2lm_jax.data.batching import MotionWindows, eval_windows, vqvae_batch
 from t2lm_jax.data.humanml3d import HumanML3DDataset
-from t2lm_jax.errors import T2LMError
+from t2lm_jax.errors import T2LMError, warn_line
 from t2lm_jax.evaluator.model import (
     DOWNSAMPLING,
     LEAKY_SLOPE,
@@ -392,15 +392,12 @@ def cached_word_vectors(workdir: Path, config, train_set: HumanML3DDataset) -> t
     the SHA-256 of the MiniLM weights for the "minilm" source. A stored folder that cannot be read (a damaged
     source.json, words.json or vectors.npy, vectors of another shape than recorded) is one warning line naming
     the file, and is built and stored anew."""
-    import inspect
-    import warnings
 
     from t2lm_jax.evaluator.static_vectors import VECTORS_FILE, WORDS_FILE
     from t2lm_jax.files import MANIFEST, written_entries
 
     def damaged(message: str) -> None:  # one line: the message names the file
-        warnings.warn_explicit(f"{message}; rebuilding the word vectors", RuntimeWarning, __name__,
-                               inspect.currentframe().f_back.f_lineno)
+        warn_line(f"{message}; rebuilding the word vectors", __name__)
 
     folder = workdir / WORDS_SUBDIR
     wanted = _word_source(config)

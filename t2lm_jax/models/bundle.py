@@ -28,7 +28,7 @@ import numpy as np
 from flax import traverse_util
 from safetensors.numpy import load_file, save_file
 
-from t2lm_jax.errors import T2LMError, first_line
+from t2lm_jax.errors import T2LMError, first_line, warn_line
 from t2lm_jax.files import json_shown, read_json, staged_folder
 from t2lm_jax.models.configs import config_from_mapping
 from t2lm_jax.decode import MotionDecoder
@@ -348,9 +348,7 @@ def read_quality_reference(folder: str | os.PathLike) -> dict | None:
     that cannot be read (not UTF-8 JSON, cut short, random bytes, not an object) or lacks a finite p99 level for a
     boundary measure is treated as missing, with one warning line (a RuntimeWarning) naming the file and how to
     rebuild it; the model then reports its boundaries without the data's levels."""
-    import inspect
     import math
-    import warnings
 
     from t2lm_jax.motion.quality import BOUNDARY_MEASURES
 
@@ -359,10 +357,8 @@ def read_quality_reference(folder: str | os.PathLike) -> dict | None:
         return None
 
     def damaged(problem: str) -> None:
-        warnings.warn_explicit(  # one line: the message names the file, and no source line is shown
-            f"{problem}; the boundaries are reported without the data's levels "
-            f"(rebuild it: python3 experiments/quality_reference.py --model {folder} --data DATA)", RuntimeWarning,
-            __name__, inspect.currentframe().f_lineno)
+        warn_line(f"{problem}; the boundaries are reported without the data's levels (rebuild it: python3 "
+                  f"experiments/quality_reference.py --model {folder} --data DATA)", __name__)
 
     try:
         reference = read_json(path, "quality reference")

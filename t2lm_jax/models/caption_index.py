@@ -27,17 +27,15 @@ it does not change what an edited motion is checked against.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import json
 import os
-import warnings
 import zlib
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from t2lm_jax.errors import T2LMError, first_line
+from t2lm_jax.errors import T2LMError, first_line, warn_line
 
 INDEX_FILE = "captions.safetensors"
 INDEX_FORMAT = "t2lm_jax.captions/1"
@@ -383,10 +381,8 @@ def read_caption_index(folder: str | os.PathLike, backbone: str | None = None,
         return None
 
     def unusable(problem: str) -> None:
-        warnings.warn_explicit(  # one line: the message names the file, and no source line is shown
-            f"{problem}; sentences get no 'understood as' verdict (rebuild it: t2lm export, then "
-            f"python3 experiments/understanding.py --model={folder})", RuntimeWarning, __name__,
-            inspect.currentframe().f_lineno)
+        warn_line(f"{problem}; sentences get no 'understood as' verdict (rebuild it: t2lm export, then "
+                  f"python3 experiments/understanding.py --model={folder})", __name__)
 
     try:
         index = CaptionIndex.load(path)

@@ -92,12 +92,14 @@ def write_motion_files(folder: Path, joints: np.ndarray, fps: float, segments: S
 @dataclasses.dataclass(frozen=True)
 class MotionInput:
     """A motion read by `read_motion_input`: joints [T, J, 3] metres, features [T, D] or None, fps, segments
-    [(text, start, end)]."""
+    [(text, start, end)], notes: per segment the viewer's note of a sentence its model flagged as outside what it
+    learned (None for the others; () when the input records no verdicts)."""
 
     joints: np.ndarray
     features: Optional[np.ndarray]
     fps: float
     segments: tuple
+    notes: tuple = ()
 
 
 def _joints_of_features(features: np.ndarray, where: str) -> np.ndarray:
@@ -113,12 +115,13 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
     """The motion at `path` (see the module doc); `fps` is that of an .npy input. T2LMError naming the file for
     anything it cannot read."""
     from t2lm_jax.files import read_json, read_npy, stored_text
+    from t2lm_jax.models.caption_index import Understanding
 
     path = Path(path)
     if path.is_dir():
         if not (path / "joints.npy").is_file():
             raise T2LMError(f"{path}: a folder to render must hold joints.npy (a `t2lm generate` output)")
-        segments, rate = (), fps
+        segments, rate, notes = (), fps, ()
         if (path / "segments.json").is_file():
             summary = read_json(path / "segments.json", "segments file")
             try:
@@ -127,6 +130,10 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
             except (KeyError, TypeError, ValueError, OverflowError):
                 raise T2LMError(f"{path / 'segments.json'}: expected {{'fps', 'segments': [{{text, start, end}}]}}") \
                     from None
+            understood = [Understanding.from_json(entry, f"{path / 'segments.json'}: sentence {number}")
+                          for number, entry in enumerate(summary["segments"], start=1)]
+            if any(understanding is not None for understanding in understood):
+                notes = tuple(understanding.note() if understanding else None for understanding in understood)
             if not (math.isfinite(rate) and rate > 0):
                 raise T2LMError(f"{path / 'segments.json'}: fps must be a positive number, got {rate:g}")
         joints = _checked_joints(read_npy(path / "joints.npy", "joints file"), path / "joints.npy")
@@ -145,7 +152,7 @@ def read_motion_input(path: str | os.PathLike, fps: float = 20.0) -> MotionInput
                 raise T2LMError(f"{path / 'features.npy'}: expected float features [{len(joints)}, {dims}] (the frames "
                                 f"of joints.npy), got {features.dtype} {features.shape}")
             features = finite_float32(features, str(path / "features.npy"))
-        return MotionInput(joints, features, rate, segments)
+        return MotionInput(joints, features, rate, segments, notes)
     if not path.is_file():
         raise T2LMError(f"{path}: no such file or folder")
     if path.suffix.lower() == ".bvh":

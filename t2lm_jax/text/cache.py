@@ -17,18 +17,16 @@ be written is used read-only from then on (one warning line).
 from __future__ import annotations
 
 import hashlib
-import inspect
 import json
 import os
 import re
 import uuid
-import warnings
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from t2lm_jax.errors import T2LMError, first_line
+from t2lm_jax.errors import T2LMError, first_line, warn_line
 from t2lm_jax.files import atomic_write
 
 __all__ = [
@@ -74,7 +72,7 @@ def text_key(backbone_name: str, weights_hash: str, text: str) -> str:
 
 def _warn(message: str) -> None:
     """`message` as a RuntimeWarning of one line (no source line printed under it: the message names the file)."""
-    warnings.warn_explicit(message, RuntimeWarning, __name__, inspect.currentframe().f_back.f_lineno)
+    warn_line(message, __name__)
 
 
 def _remove(path: Path) -> bool:
