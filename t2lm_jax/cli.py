@@ -27,7 +27,7 @@ from typing import Callable, Optional, Sequence
 from absl import flags
 
 from t2lm_jax.cli_flags import (COMMAND_FLAGS, HELP_ARGS, check_config_overrides, command_flags, config_field_error,
-                                not_a_flag_of, parse_error, repeated_flag, times)
+                                not_a_flag_of, parse_error, repeated_flag, sampling_config, times)
 from t2lm_jax.errors import NonFiniteError, T2LMError, TrainingStopped
 from t2lm_jax.files import check_output_folder, staged_folder
 
@@ -385,8 +385,8 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
     import re
     import time
 
-    from t2lm_jax.edit import MotionSession
-    from t2lm_jax.generate import Generator, Prompt, check_seed, read_outputs, write_outputs
+    from t2lm_jax.edit import edit_folder
+    from t2lm_jax.generate import check_seed
     from t2lm_jax.render.formats import check_formats
 
     source = Path(_require(flag_values, "input"))
@@ -414,47 +414,13 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
         if move is None:
             raise T2LMError(f"--move={flag_values.move!r}: expected K:J (sentence numbers from 1)")
     seed = None if flag_values.seed is None else check_seed(flag_values.seed)
-    _check_editable(source)
+    positions = [int(move.group(1)), int(move.group(2))] if move else [flag_values[operation].value]
     started = time.perf_counter()
-    generator = Generator.load(flag_values.model)
-    motion = read_outputs(source, generator)
-    if motion.model_fingerprint and generator.model.fingerprint and \
-            motion.model_fingerprint != generator.model.fingerprint:
-        raise T2LMError(f"{source / 'segments.json'} was made by another model (fingerprint "
-                        f"{motion.model_fingerprint[:12]}…, --model's {generator.model.fingerprint[:12]}…): edit it "
-                        f"with --model=the folder that generated it")
-    generator = Generator(generator.model, sampling=motion.sampling, method="concat")
-    previous = _previous_edits(source)
-    session = MotionSession(generator, motion, edits_done=len(previous))
-    count = len(motion.segments)
-
-    def sentence(value: int, flag: str, allow_end: bool = False) -> int:
-        top = count + 1 if allow_end else count
-        if not 1 <= value <= top:
-            given = flag_values[flag].value
-            what = "sentence" if not allow_end else "position"
-            raise T2LMError(f"--{flag}={given}: {what} {value} is not in 1..{top} (the motion has {count} "
-                            f"sentence{'s' if count != 1 else ''}{'; one past the last appends' if allow_end else ''})")
-        return value - 1
-
-    if operation in ("replace", "insert"):
-        index = sentence(flag_values[operation].value, operation, operation == "insert")
-        old = motion.segments[index] if operation == "replace" else None
-        prompt = Prompt(texts[0] if texts else old.text, lengths[0] if lengths else old.requested_frames)
-        generator.frames([prompt], [f"--{operation}={index + 1}"])  # before any sampling
-        if flag_values.strict:
-            generator.check_known([prompt], [f"sentence {index + 1}"], "--strict")
-        if operation == "replace":
-            report = session.replace(index, prompt.text, prompt.frames, seed=seed)
-        else:
-            report = session.insert(index, prompt.text, prompt.frames, seed=seed)
-    elif operation == "delete":
-        report = session.delete(sentence(flag_values.delete, "delete"))
-    else:
-        report = session.move(sentence(int(move.group(1)), "move"), sentence(int(move.group(2)), "move"))
-    edited = session.motion
-    folder = write_outputs(edited, out, overwrite=flag_values.overwrite, formats=formats,
-                           extra={"edits": [*previous, report.describe()]}, what="--out")
+    done = edit_folder(source, out, operation, positions, texts[0] if texts else None,
+                       lengths[0] if lengths else None, seed, model_dir=flag_values.model, formats=formats,
+                       overwrite=flag_values.overwrite, strict=flag_values.strict,
+                       where=f"--{operation}={flag_values[operation].value}")
+    edited, report, folder, generator = done.motion, done.report, done.folder, done.generator
     _print_segments([(s.text, s.start, s.end, s.requested_frames, s.frames) for s in edited.segments], "concat",
                     generator.model.frames_per_code)
     print(report.describe())
@@ -464,34 +430,11 @@ def cmd_edit(flag_values: flags.FlagValues) -> None:
           f"({time.perf_counter() - started:.1f} s)")
 
 
-def _check_editable(source: Path) -> None:
-    """T2LMError naming --input unless its segments.json (when there is one: `read_outputs` names what is
-    missing) records the concat method, the one whose frames are one decode of the codes."""
-    from t2lm_jax.files import read_json
-
-    summary_path = source / "segments.json"
-    if not summary_path.is_file():
-        return
-    method = read_json(summary_path, "segments file").get("method", "concat")
-    if method != "concat":
-        shown = method if isinstance(method, str) and method.isprintable() else repr(method)
-        raise T2LMError(f"--input={source}: only concat motions can be edited, and {summary_path} records "
-                        f"--method={shown} (its frames are not one decode of its codes); generate the motion with "
-                        f"--method=concat, the default, to edit it")
-
-
 def _print_boundaries(boundaries, reference) -> None:
     from t2lm_jax.motion.quality import describe_boundary
 
     for entry in boundaries:
         print(describe_boundary(entry, reference))
-
-
-def _previous_edits(folder: Path) -> list[str]:
-    from t2lm_jax.files import read_json
-
-    edits = read_json(folder / "segments.json", "segments file").get("edits", [])
-    return [str(edit) for edit in edits] if isinstance(edits, list) else []
 
 
 def cmd_render(flag_values: flags.FlagValues) -> None:
@@ -514,12 +457,60 @@ def cmd_render(flag_values: flags.FlagValues) -> None:
         formats = tuple(f for f in DEFAULT_FORMATS if f != "bvh")  # BVH is written for the T2M skeleton only
     with staged_folder(out, flag_values.overwrite, what="--out") as staging:
         written = write_motion_files(staging, motion.joints, motion.fps, motion.segments, formats,
-                                     features=motion.features, title=None)
+                                     features=motion.features, title=None, notes=motion.notes)
     names = [name for f in formats for name in FORMAT_FILES[f] if name in written]
     note = (" (no features.npy: the input has no HumanML3D features; `t2lm prepare --source=bvh` computes a "
             "BVH's)" if "npy" in formats and "features.npy" not in written else "")
     print(f"{len(motion.joints)} frames ({len(motion.joints) / motion.fps:.1f} s at {motion.fps:g} fps), "
           f"{motion.joints.shape[1]} joints: {', '.join(names)} in {out}{note}")
+
+
+def cmd_serve(flag_values: flags.FlagValues) -> None:
+    """Serve the model over HTTP: generate, edit and fetch motions from a browser or a script.
+
+    A JSON API on --host:--port (default 127.0.0.1:8000; its documentation at /docs): POST /api/generate,
+    POST /api/motions/ID/edit, GET /api/motions/ID/FILE, GET /api/health, GET /api/model; the same motions
+    and files as `t2lm generate` and `t2lm edit`. Caps: --max_sentences sentences (default 64) and --max_frames
+    frames (default 6000) per request, texts of at most 500 characters, --max_motions motions kept (default 64;
+    the oldest is removed) in --store (default a temporary folder, removed at exit). A --host other than a
+    loopback address makes the server reachable from the network, without authentication. Ctrl-C or SIGTERM
+    stops it. Needs the serve extra: pip install -e ".[serve]".
+    """
+    from t2lm_jax.serve import SERVE_EXTRA_HINT, is_loopback, listening_socket, missing_serve_extra, serve
+
+    missing = missing_serve_extra()
+    if missing:
+        raise T2LMError(f"the server needs the serve extra ({missing} is not installed): {SERVE_EXTRA_HINT}")
+    host = (flag_values.host or "").strip()
+    if not host:
+        raise T2LMError("--host is empty: give the address to listen on (default 127.0.0.1)")
+    if not 1 <= flag_values.port <= 65535:
+        raise T2LMError(f"--port must be in 1..65535, got {flag_values.port}")
+    for name in ("max_motions", "max_frames", "max_sentences"):
+        if flag_values[name].value < 1:
+            raise T2LMError(f"--{name} must be >= 1, got {flag_values[name].value}")
+    for name in ("model", "store"):
+        if flag_values[name].value is not None and not flag_values[name].value.strip():
+            raise T2LMError(f"--{name} is empty: give a folder (or leave --{name} out for the default)")
+    from t2lm_jax.serve.app import create_app
+
+    sock = listening_socket(host, flag_values.port)  # a taken port is refused before the model loads
+    try:
+        app = create_app(flag_values.model, store=flag_values.store, max_motions=flag_values.max_motions,
+                         max_frames=flag_values.max_frames, max_sentences=flag_values.max_sentences)
+    except BaseException:
+        sock.close()
+        raise
+
+    def ready(url: str) -> None:
+        print(f"t2lm serve: {url} (the API under {url}/api, its documentation at {url}/docs; Ctrl-C stops it)",
+              flush=True)
+        if not is_loopback(host):
+            print(f"t2lm serve: warning: --host={host} is not a loopback address: the server is reachable from the "
+                  f"network, without authentication", file=sys.stderr, flush=True)
+
+    serve(app, host, flag_values.port, on_ready=ready, on_stop=lambda line: print(f"t2lm serve: {line}", flush=True),
+          sock=sock)
 
 
 def _evaluator(flag_values: flags.FlagValues):
@@ -552,18 +543,7 @@ def _seeds(flag_values: flags.FlagValues) -> list[int]:
 
 
 def _sampling(flag_values: flags.FlagValues):
-    from t2lm_jax.sampler import SamplingConfig
-
-    temperature, top_k, top_p = flag_values.temperature, flag_values.top_k, flag_values.top_p
-    if not (math.isfinite(temperature) and temperature > 0):
-        raise T2LMError(f"--temperature must be a finite number > 0, got {temperature:g} (for the most likely code "
-                        f"at every step, use --greedy)")
-    if top_k < 0:
-        raise T2LMError(f"--top_k must be >= 0 (0 keeps every code), got {top_k}")
-    if not 0.0 < top_p <= 1.0:
-        raise T2LMError(f"--top_p must be in (0, 1] (1 turns it off), got {top_p:g}")
-    return SamplingConfig(method="greedy" if flag_values.greedy else "sample", temperature=flag_values.temperature,
-                          top_k=flag_values.top_k, top_p=flag_values.top_p)
+    return sampling_config(flag_values.temperature, flag_values.top_k, flag_values.top_p, flag_values.greedy)
 
 
 def cmd_evaluate_families(flag_values: flags.FlagValues) -> None:
@@ -699,7 +679,7 @@ COMMANDS: dict[str, Callable[[flags.FlagValues], None]] = {"prepare": cmd_prepar
                                                            "train": cmd_train, "export": cmd_export,
                                                            "import": cmd_import, "generate": cmd_generate,
                                                            "edit": cmd_edit, "render": cmd_render,
-                                                           "evaluate": cmd_evaluate}
+                                                           "evaluate": cmd_evaluate, "serve": cmd_serve}
 def usage() -> str:
     """`t2lm --help`: the commands, one line each."""
     lines = ["usage: t2lm COMMAND --flag=value ...", "",

@@ -138,6 +138,19 @@ FLAG_DEFINITIONS: dict[str, Callable[..., object]] = {
     "streams": partial(flags.DEFINE_integer, "streams", 64, "Streams of 2-4 sentences in the long-term protocol."),
     "methods": partial(flags.DEFINE_list, "methods", "concat,independent,blend", "Long-term decodings to "
                        "compare ('transition' for a VQ-VAE with transition latents)."),
+    "host": partial(flags.DEFINE_string, "host", "127.0.0.1", "serve: the address to listen on; anything but a "
+                    "loopback address (127.0.0.1, ::1, localhost) makes the server reachable from the network, "
+                    "without authentication."),
+    "port": partial(flags.DEFINE_integer, "port", 8000, "serve: the TCP port to listen on (1..65535)."),
+    "max_motions": partial(flags.DEFINE_integer, "max_motions", 64, "serve: motions kept in the store; the "
+                           "oldest is removed (its id then answers 404) when a new one would exceed it."),
+    "max_frames": partial(flags.DEFINE_integer, "max_frames", 6000, "serve: frames (20 fps, all sentences "
+                          "together) one request may generate; a longer request is refused."),
+    "max_sentences": partial(flags.DEFINE_integer, "max_sentences", 64, "serve: sentences one request may "
+                             "hold; more are refused."),
+    "store": partial(flags.DEFINE_string, "store", None, "serve: the folder the motions are written to, one "
+                     "folder per motion id (kept at exit; motions of an earlier run are served again); default: a "
+                     "fresh temporary folder, removed at exit."),
 }
 SAMPLING_FLAGS = ("temperature", "top_k", "top_p", "greedy")
 
@@ -183,6 +196,8 @@ COMMAND_FLAG_HELP: dict[tuple[str, str], str] = {
     ("info", "input"): "A `t2lm generate` (or `t2lm edit`) output folder: print its sentences, numbered from 1, "
                        "with their frames, how the model understood each, and the method, seed, sampling and model "
                        "that made it.",
+    ("serve", "model"): "The model folder to serve (loaded once, kept in memory); default: the bundled demo "
+                        "model.",
     ("info", "model"): "A model folder: print what it knows (its families with their attributes and an example "
                        "caption each, its captions, trained lengths, sampling defaults). `t2lm info` with no flag "
                        "describes the bundled demo model.",
@@ -201,6 +216,7 @@ COMMAND_FLAGS: dict[str, tuple[str, ...]] = {
     "edit": ("input", "in", "out", "overwrite", "model", "replace", "insert", "delete", "move", "text", "length",
              "seed", "formats", "strict"),
     "render": ("input", "out", "overwrite", "formats", "fps"),
+    "serve": ("model", "host", "port", "max_motions", "max_frames", "max_sentences", "store"),
     "import": ("t2mgpt_vq", "data", "out", "overwrite"),
     "evaluate": ("data", "split", "out", "overwrite", "model", "evaluator", "evaluator_checkpoint", "glove",
                  "evaluator_meta", "protocol", "seed", "replications", "mm_texts", "streams", "methods",
@@ -223,6 +239,23 @@ def command_flags(command: str, argv: Sequence[str] = ()) -> flags.FlagValues:
         if (command, name) in COMMAND_FLAG_DEFAULTS:
             flag_values.set_default(name, COMMAND_FLAG_DEFAULTS[command, name])
     return flag_values
+
+
+def sampling_config(temperature: float, top_k: int, top_p: float, greedy: bool,
+                    name: Callable[[str], str] = lambda flag: f"--{flag}"):
+    """The `SamplingConfig` of the sampling flags' values (`SAMPLING_FLAGS`); T2LMError naming the value out
+    of range, each named by `name` (the flag "--temperature"; the server's field "temperature")."""
+    from t2lm_jax.sampler import SamplingConfig
+
+    if not (math.isfinite(temperature) and temperature > 0):
+        raise T2LMError(f"{name('temperature')} must be a finite number > 0, got {temperature:g} (for the most "
+                        f"likely code at every step, use {name('greedy')})")
+    if top_k < 0:
+        raise T2LMError(f"{name('top_k')} must be >= 0 (0 keeps every code), got {top_k}")
+    if not 0.0 < top_p <= 1.0:
+        raise T2LMError(f"{name('top_p')} must be in (0, 1] (1 turns it off), got {top_p:g}")
+    return SamplingConfig(method="greedy" if greedy else "sample", temperature=temperature, top_k=top_k,
+                          top_p=top_p)
 
 
 def one_line(error: BaseException) -> str:

@@ -29,14 +29,17 @@ generate --method=independent|blend|transition` folder is refused, naming its me
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
+from pathlib import Path
 from typing import Sequence
 
 import jax
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.generate import GeneratedMotion, Generator, Prompt, Segment, check_seed, sentence_boundaries
+from t2lm_jax.generate import (GeneratedMotion, Generator, Prompt, Segment, check_seed, read_outputs,
+                               sentence_boundaries, write_outputs)
 from t2lm_jax.models.vqvae import decoder_code_dependency
 from t2lm_jax.motion.representation import features_to_joints
 
@@ -223,4 +226,109 @@ class MotionSession:
         return report
 
 
-__all__: Sequence[str] = ("MotionSession", "EditReport", "affected_frames")
+EDIT_OPERATIONS = ("replace", "insert", "delete", "move")
+
+
+@dataclasses.dataclass(frozen=True)
+class FolderEdit:
+    """What `edit_folder` did: the edited motion, the EditReport of the edit, the folder written and the
+    generator that made the edit (the model, with the sampling the motion records)."""
+
+    motion: GeneratedMotion
+    report: EditReport
+    folder: Path
+    generator: Generator
+
+
+def check_editable(source: Path, name: str) -> None:
+    """T2LMError starting with `name` (how a message names the input: "--input=DIR") unless the segments.json
+    of `source` (when there is one: `read_outputs` names what is missing) records the concat method, the one
+    whose frames are one decode of the codes."""
+    from t2lm_jax.files import read_json
+
+    summary_path = source / "segments.json"
+    if not summary_path.is_file():
+        return
+    method = read_json(summary_path, "segments file").get("method", "concat")
+    if method != "concat":
+        shown = method if isinstance(method, str) and method.isprintable() else repr(method)
+        raise T2LMError(f"{name}: only concat motions can be edited, and {summary_path} records "
+                        f"--method={shown} (its frames are not one decode of its codes); generate the motion with "
+                        f"--method=concat, the default, to edit it")
+
+
+def previous_edits(folder: Path) -> list[str]:
+    """The edits the segments.json of `folder` records (what `t2lm edit` appends to), oldest first."""
+    from t2lm_jax.files import read_json
+
+    edits = read_json(folder / "segments.json", "segments file").get("edits", [])
+    return [str(edit) for edit in edits] if isinstance(edits, list) else []
+
+
+def edit_folder(source: str | os.PathLike, out: str | os.PathLike, operation: str, positions: Sequence[int],
+                text: str | None = None, frames: int | None = None, seed: int | None = None, *,
+                generator: Generator | None = None, model_dir: str | os.PathLike | None = None,
+                formats: Sequence[str] | None = None, overwrite: bool = False, strict: bool = False,
+                where: str | None = None, frames_where: str | None = None, input_name: str | None = None,
+                what: str = "--out") -> FolderEdit:
+    """One edit of a `t2lm generate` / `t2lm edit` folder, written as a new folder: what `t2lm edit` does.
+
+    `source` is read (`read_outputs`) with `generator`'s model (default: `Generator.load(model_dir)`, loaded
+    after the folder is found editable), its fingerprint checked against segments.json's; `operation` (one of
+    EDIT_OPERATIONS) applied by a `MotionSession` with the motion's own sampling, `positions` numbering
+    sentences from 1 (one number; two for move: K, J); `text` / `frames` for replace (default: the sentence's
+    own) and insert; `seed` of a new sentence (default derived, see `MotionSession`). The edited motion goes to
+    `out` by `write_outputs` in `formats`, segments.json's `edits` listing the edits before and this one
+    (`EditReport.describe`). `strict`: refuse a new sentence outside what the model learned.
+
+    How messages name things: `where` the operation and its value (default "--OPERATION=K[:J]"),
+    `frames_where` the new sentence's length (default "--OPERATION=K"), `input_name` the input folder
+    (default "--input=SOURCE"), `what` the output folder."""
+    source, out = Path(source), Path(out)
+    if operation not in EDIT_OPERATIONS:
+        raise T2LMError(f"the edit must be one of {', '.join(EDIT_OPERATIONS)}, got {operation!r}")
+    where = where or f"--{operation}={':'.join(str(position) for position in positions)}"
+    check_editable(source, input_name or f"--input={source}")
+    loaded = Generator.load(model_dir) if generator is None else generator
+    motion = read_outputs(source, loaded)
+    if motion.model_fingerprint and loaded.model.fingerprint and \
+            motion.model_fingerprint != loaded.model.fingerprint:
+        raise T2LMError(f"{source / 'segments.json'} was made by another model (fingerprint "
+                        f"{motion.model_fingerprint[:12]}…, --model's {loaded.model.fingerprint[:12]}…): edit it "
+                        f"with --model=the folder that generated it")
+    generator = Generator(loaded.model, sampling=motion.sampling, method="concat")
+    previous = previous_edits(source)
+    session = MotionSession(generator, motion, edits_done=len(previous))
+    count = len(motion.segments)
+
+    def sentence(value: int, allow_end: bool = False) -> int:
+        top = count + 1 if allow_end else count
+        if not 1 <= value <= top:
+            noun = "sentence" if not allow_end else "position"
+            raise T2LMError(f"{where}: {noun} {value} is not in 1..{top} (the motion has {count} "
+                            f"sentence{'s' if count != 1 else ''}{'; one past the last appends' if allow_end else ''})")
+        return value - 1
+
+    if operation in ("replace", "insert"):
+        index = sentence(positions[0], operation == "insert")
+        old = motion.segments[index] if operation == "replace" else None
+        prompt = Prompt(old.text if text is None else text, old.requested_frames if frames is None else frames)
+        generator.frames([prompt], [frames_where or f"--{operation}={index + 1}"])  # before any sampling
+        if strict:
+            generator.check_known([prompt], [f"sentence {index + 1}"], "--strict")
+        if operation == "replace":
+            report = session.replace(index, prompt.text, prompt.frames, seed=seed)
+        else:
+            report = session.insert(index, prompt.text, prompt.frames, seed=seed)
+    elif operation == "delete":
+        report = session.delete(sentence(positions[0]))
+    else:
+        report = session.move(sentence(positions[0]), sentence(positions[1]))
+    edited = session.motion
+    folder = write_outputs(edited, out, overwrite=overwrite, formats=formats,
+                           extra={"edits": [*previous, report.describe()]}, what=what)
+    return FolderEdit(edited, report, folder, generator)
+
+
+__all__: Sequence[str] = ("MotionSession", "EditReport", "affected_frames", "FolderEdit", "edit_folder",
+                          "check_editable", "previous_edits", "EDIT_OPERATIONS")

@@ -95,7 +95,7 @@ def test_prepare_writes_a_readable_folder(tmp_path, capsys):
     [
         (["t2lm", "bogus"], "expected one command"),
         (["t2lm", "--out=OUT/moonwalk", "prepare"], "expected one command (prepare, info, train, export, import, "
-                                                    "generate, edit, render, evaluate) before the flags"),
+                                                    "generate, edit, render, evaluate, serve) before the flags"),
         (["t2lm", "prepare", "--out=OUT/moonwalk", "extra"], "unexpected argument extra"),
         (["t2lm", "train", "--config.model.width=8"], "give --config=FILE:ARG before its overrides"),
         (["t2lm", "train"], "--config is required"),

@@ -98,6 +98,11 @@ def test_generate_prints_the_line_for_the_flagged_sentence_only(model_folder, tm
     assert code == 0 and "sentence 1 understood as wave (known)" in printed
     assert "sentence 2 understood as" in printed and "(outside what this model learned)" in printed
 
+    rendered = tmp_path / "rendered"  # t2lm render of the folder keeps the viewer's note of sentence 2
+    assert cli.main(["t2lm", "render", f"--input={out}", f"--out={rendered}", "--formats=html"]) == 0
+    capsys.readouterr()
+    assert (rendered / "motion.html").read_text().count("outside what this model learned; nearest:") == 1
+
     edited = tmp_path / "edited"
     code = cli.main(["t2lm", "edit", f"--model={model_folder}", f"--input={out}", "--replace=1",
                      f"--text={OUTSIDE}", f"--out={edited}", "--formats=npy"])
