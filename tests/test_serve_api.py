@@ -314,6 +314,10 @@ def test_bad_edits_and_ids_are_refused(client, app, made):
         field = "motion" if motion_id.isalnum() else ""  # a path the client or the router resolves elsewhere
         refused(client.post(f"/api/motions/{motion_id}/edit", json={"delete": 1}), (404, 405), field)
         refused(client.get(f"/api/motions/{motion_id}/joints.npy"), 404, field)
+        if motion_id == "../..":  # /api/motions/../.. is / itself: the studio page, nothing of the store
+            page = client.get(f"/api/motions/{motion_id}")
+            assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+            continue
         refused(client.get(f"/api/motions/{motion_id}"), 404, field)
     for name in ["../segments.json", "..%2Fsegments.json", ".t2lm-manifest.json", "joints.NPY", "motion.mp4"]:
         refused(client.get(f"/api/motions/{made['id']}/{name}"), 404, "")

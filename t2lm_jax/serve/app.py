@@ -15,6 +15,8 @@ Routes (their schemas at /docs and /openapi.json):
                                        motion: what `t2lm edit` writes for the same edit (`edit.edit_folder`)
   GET  /api/health                     {"status": "ok", "model": the model's fingerprint}
   GET  /api/model                      what the model knows (`t2lm info --model --json`)
+  GET  /, GET /api/view/{id}           the studio page and its viewer's data (`page`)
+  /api/live...                         live mode: a session, its sentences, its frames as events (`live_routes`)
 
 Every refused request is a 4xx answer {"error": "<one line naming the field>"}: a request that does not fit the
 schema (422, the field's path as in "sentences[2].frames"), a value the model or the CLI's checks refuse
@@ -409,6 +411,11 @@ def create_app(generator_or_model_dir=None, store: MotionStore | str | os.PathLi
     app.state.internal_errors = []
     _add_error_handlers(app)
     _add_routes(app, state)
+    from t2lm_jax.serve.live_routes import add_live_routes
+    from t2lm_jax.serve.page import add_page_routes
+
+    add_page_routes(app, state)
+    add_live_routes(app, state)
     return app
 
 
