@@ -17,9 +17,6 @@ from __future__ import annotations
 
 import io
 import json
-import shutil
-import socket
-import threading
 import time
 
 import numpy as np
@@ -32,15 +29,10 @@ uvicorn = pytest.importorskip("uvicorn")
 from fastapi.testclient import TestClient  # noqa: E402
 
 from t2lm_jax.generate import Generator  # noqa: E402
+from t2lm_jax.serve import serving_in_thread  # noqa: E402
 from t2lm_jax.serve.app import create_app  # noqa: E402
 
-try:
-    import playwright.sync_api as playwright_api
-except ImportError:
-    playwright_api = None
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-browser_test = pytest.mark.skipif(playwright_api is None or CHROMIUM is None,
-                                  reason="needs playwright and chromium on PATH (Debian: apt-get install chromium)")
+from browsers import browser_test, launch, playwright_api  # noqa: E402
 
 WALK, WAVE = "a person walks forward", "a person waves with the right hand"
 JUMP = "a person jumps in place"
@@ -153,7 +145,9 @@ def test_page_and_view_routes(client):
     joints = np.load(io.BytesIO(client.get(f"/api/motions/{made['id']}/joints.npy").content))
     np.testing.assert_array_equal(np.asarray(view["positions"]).reshape(joints.shape), np.rint(joints * 1000))
     assert view["segments"][0]["text"] == "<b>walks</b>" and view["frames"] == 40
-    assert view["segments"][0]["note"] is None
+    # the note is the model's own verdict on the sentence (the bundled model's caption index)
+    entry = client.get(f"/api/motions/{made['id']}/segments.json").json()["segments"][0]
+    assert entry["known"] is False and view["segments"][0]["note"].startswith("outside what this model learned")
     flag_sentence(client.app, made["id"], 0)
     assert client.get(f"/api/view/{made['id']}").json()["segments"][0]["note"] == NOTE
 
@@ -161,33 +155,12 @@ def test_page_and_view_routes(client):
 # -- over a real server -------------------------------------------------------------------------------------
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def server(generator):
     """(base URL, app) of an app served by uvicorn in a background thread."""
     app = create_app(generator, max_motions=16, max_frames=600)
-    port = free_port()
-    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", access_log=False,
-                            loop="asyncio", lifespan="on")
-    running = uvicorn.Server(config)
-    thread = threading.Thread(target=running.run, daemon=True)
-    thread.start()
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(base + "/api/health", timeout=2).status_code == 200:
-                break
-        except httpx.TransportError:
-            time.sleep(0.1)
-    yield base, app
-    running.should_exit = True
-    thread.join(timeout=20)
+    with serving_in_thread(app, timeout=30) as base:
+        yield base, app
 
 
 def wait_until(condition, timeout: float, step: float = 0.1) -> bool:
@@ -256,7 +229,7 @@ def test_the_studio_page_in_chromium(server, tmp_path):
     base, app = server
     errors, requests = [], []
     with playwright_api.sync_playwright() as driver:
-        browser = driver.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        browser = launch(driver)
         page = browser.new_page(viewport={"width": 1300, "height": 800}, accept_downloads=True)
         page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
         page.on("pageerror", lambda error: errors.append(str(error)))

@@ -6,7 +6,6 @@ text, whatever it holds. The checks of the page's data need no browser."""
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pytest
@@ -14,13 +13,7 @@ import pytest
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.render.viewer import viewer_html, write_viewer
 
-try:
-    import playwright.sync_api as playwright_api
-except ImportError:
-    playwright_api = None
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-browser_test = pytest.mark.skipif(playwright_api is None or CHROMIUM is None,
-                                  reason="needs playwright and chromium on PATH (Debian: apt-get install chromium)")
+from browsers import browser_test, launch, playwright_api  # noqa: E402
 
 
 def walking_motion(frames: int = 80) -> np.ndarray:
@@ -60,7 +53,7 @@ def test_viewer_plays_in_headless_chromium(tmp_path):
                         [("a person walks forward", 0, 40), ("then waves both hands", 40, 80)])
     errors, requests = [], []
     with playwright_api.sync_playwright() as driver:
-        browser = driver.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        browser = launch(driver)
         page = browser.new_page(viewport={"width": 900, "height": 700})
         page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
         page.on("pageerror", lambda error: errors.append(str(error)))
@@ -122,7 +115,7 @@ THREE = [("a person walks forward", 0, 30), ("a person swims", 30, 60), ("then w
 def open_page(driver, path):
     """A headless page at `path` and the list its console errors and page errors go to."""
     errors = []
-    browser = driver.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+    browser = launch(driver)
     page = browser.new_page(viewport={"width": 900, "height": 700})
     page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
     page.on("pageerror", lambda error: errors.append(str(error)))

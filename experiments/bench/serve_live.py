@@ -35,7 +35,6 @@ import argparse
 import json
 import os
 import platform
-import socket
 import statistics
 import sys
 import threading
@@ -52,33 +51,6 @@ SENTENCES = [("a person waves with the right hand.", 60), ("a person jumps up an
 GENERATE = [{"text": "a person walks forward", "frames": 70}, {"text": "a person waves with the right hand",
                                                                "frames": 60},
             {"text": "a person jumps in place", "frames": 80}]
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def start_server(app):
-    """(base URL, uvicorn server, thread) of `app` served in a background thread."""
-    import uvicorn
-
-    port = free_port()
-    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", access_log=False,
-                            loop="asyncio", lifespan="on")
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(base + "/api/health", timeout=2).status_code == 200:
-                return base, server, thread
-        except httpx.TransportError:
-            time.sleep(0.1)
-    raise RuntimeError("the server did not start")
 
 
 def events(response):
@@ -199,15 +171,21 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="experiments/results/serve_live.md")
     args = parser.parse_args(argv)
 
-    import jax
-
     from t2lm_jax.generate import Generator
+    from t2lm_jax.serve import serving_in_thread
     from t2lm_jax.serve.app import create_app
 
     began = time.perf_counter()
     generator = Generator.load()
     app = create_app(generator, max_motions=64)
-    base, server, thread = start_server(app)
+    with serving_in_thread(app) as base:
+        return _measure(args, generator, app, base, began)
+
+
+def _measure(args, generator, app, base: str, began: float) -> int:
+    """The measurements against the running server at `base`; writes the report."""
+    import jax
+
     registry = app.state.live
     time_generate(base, 1)
     registry.lead_seconds = 1e9
@@ -229,8 +207,6 @@ def main(argv=None) -> int:
     alone = [time_generate(base, 1)[0] for _ in range(3)]
     together = time_generate(base, 8)
     print("generate", alone, together, flush=True)
-    server.should_exit = True
-    thread.join(timeout=20)
 
     model = generator.model
     lines = [

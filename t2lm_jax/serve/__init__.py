@@ -103,6 +103,39 @@ def serve(app, host: str, port: int, on_ready: Callable[[str], None] = print,
     return server.stopped_by
 
 
+@contextlib.contextmanager
+def serving_in_thread(app, timeout: float = 60.0):
+    """`app` served by uvicorn on a free loopback port in a background thread (for tests and benches): yields
+    its base URL once GET /api/health answers, and stops the server when the block ends."""
+    import time
+    import urllib.request
+
+    import uvicorn
+
+    sock = listening_socket("127.0.0.1", 0)
+    base = url_of("127.0.0.1", sock.getsockname()[1])
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False, loop="asyncio",
+                                           lifespan="on"))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                with urllib.request.urlopen(base + "/api/health", timeout=2) as answer:
+                    if answer.status == 200:
+                        break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+        yield base
+    finally:
+        server.should_exit = True
+        thread.join(timeout=20)
+        sock.close()
+
+
 def _server_class():
     import uvicorn
 
@@ -133,5 +166,5 @@ def _server_class():
 
 
 
-__all__: Sequence[str] = ("serve", "missing_serve_extra", "is_loopback", "url_of", "listening_socket",
+__all__: Sequence[str] = ("serve", "serving_in_thread", "missing_serve_extra", "is_loopback", "url_of", "listening_socket",
                           "SERVE_EXTRA_HINT")
