@@ -29,7 +29,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
-from t2lm_jax.eval.text_following import load_prompt_streams, normalize_text
+from t2lm_jax.eval.text_following import corpus_text_clashes, load_prompt_streams
 from t2lm_jax.files import read_json, write_text_atomic
 from t2lm_jax.generate import DEMO_MODEL_DIR, Generator
 from t2lm_jax.models.caption_index import INDEX_FILE, calibrate_threshold
@@ -59,19 +59,6 @@ def outside_sentences(path: Path) -> list[tuple[str, str]]:
     except (KeyError, TypeError) as error:
         raise T2LMError(f"{path}: expected {{'sentences': [{{'text', 'action'}}]}} ({error})") from None
     return list(dict.fromkeys(items))
-
-
-def corpus_clashes(texts: Sequence[str], corpus: Path) -> list[str]:
-    """The texts that are captions of the corpus folder (case and punctuation ignored)."""
-    from t2lm_jax.data import humanml3d as hml
-
-    wanted = {normalize_text(text): text for text in texts}
-    found = []
-    for path in sorted((corpus / "texts").glob("*.txt")):
-        for caption in hml.read_texts(path):
-            if normalize_text(caption.caption) in wanted:
-                found.append(wanted[normalize_text(caption.caption)])
-    return sorted(set(found))
 
 
 def _rates(known: np.ndarray, outside: np.ndarray, threshold: float) -> tuple[float, float]:
@@ -106,7 +93,8 @@ def main(argv: Optional[Sequence[str]] = None) -> str:
     known_items, outside_items = known_sentences(known_paths), outside_sentences(args.outside)
     if len(outside_items) < 80:
         raise T2LMError(f"{args.outside}: {len(outside_items)} sentences; the calibration needs at least 80")
-    clashes = corpus_clashes([t for t, _ in known_items + outside_items], args.corpus)
+    clashes = sorted({text for text, _ in corpus_text_clashes([t for t, _ in known_items + outside_items],
+                                                                args.corpus)})
     if clashes:
         raise T2LMError(f"{len(clashes)} sentences are captions of {args.corpus}: {clashes[:5]}")
     generator = Generator.load(args.model)

@@ -117,15 +117,15 @@ def normalize_text(text: str) -> str:
     return " ".join(re.sub(r"[^\w\s]", " ", text.lower()).split())
 
 
-def corpus_caption_clashes(streams: Sequence[PromptStream], data_root) -> list[tuple[str, str]]:
-    """(prompt text, motion ID) for every prompt identical (`normalize_text`) to a caption of the corpus
-    folder's texts/ (all its files, every split)."""
+def corpus_text_clashes(texts: Sequence[str], data_root) -> list[tuple[str, str]]:
+    """(text, motion ID) for every text identical (`normalize_text`) to a caption of the corpus folder's texts/
+    (all its files, every split); T2LMError naming --corpus when the folder has no texts/."""
     from t2lm_jax.data import humanml3d as hml
 
     folder = Path(data_root) / "texts"
     if not folder.is_dir():
         raise T2LMError(f"--corpus: {folder} is not a folder")
-    wanted = {normalize_text(p.text): p.text for s in streams for p in s.items}
+    wanted = {normalize_text(text): text for text in texts}
     clashes = []
     for path in sorted(folder.glob("*.txt")):
         for caption in hml.read_texts(path):
@@ -133,6 +133,12 @@ def corpus_caption_clashes(streams: Sequence[PromptStream], data_root) -> list[t
             if key in wanted:
                 clashes.append((wanted[key], path.stem))
     return clashes
+
+
+def corpus_caption_clashes(streams: Sequence[PromptStream], data_root) -> list[tuple[str, str]]:
+    """(prompt text, motion ID) for every prompt of the streams that is a caption of the corpus
+    (`corpus_text_clashes`)."""
+    return corpus_text_clashes([p.text for s in streams for p in s.items], data_root)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -323,7 +329,7 @@ def to_json_text(value) -> str:
 
 
 __all__ = [
-    "ExpectedPrompt", "PromptStream", "check_stream_lengths", "corpus_caption_clashes", "judged_span",
+    "ExpectedPrompt", "PromptStream", "check_stream_lengths", "corpus_caption_clashes", "corpus_text_clashes", "judged_span",
     "load_prompt_streams", "normalize_text", "parse_prompt_streams", "text_following", "text_following_markdown",
     "text_following_summary", "to_json_text",
 ]

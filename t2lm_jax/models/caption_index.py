@@ -64,7 +64,6 @@ class Understanding:
 
     nearest: tuple[Neighbour, ...]
     known: bool | None
-    threshold: float | None = None
 
     @property
     def score(self) -> float:
@@ -240,7 +239,7 @@ class CaptionIndex:
             neighbours = tuple(Neighbour(self.texts[c], float(row[c]), self.families[c], self.attributes[c])
                                for c in columns)
             known = None if self.threshold is None else bool(row[columns[0]] >= self.threshold)
-            out.append(Understanding(neighbours, known, self.threshold))
+            out.append(Understanding(neighbours, known))
         return out
 
     def families_known(self) -> dict[str, dict]:
