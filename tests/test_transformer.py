@@ -238,10 +238,11 @@ def test_decode_step_accepts_both_input_ranks_and_writes_one_slot():
     assert y2.shape == (3, cfg.width) and y3.shape == (3, 1, cfg.width)
     assert _max_diff(y2, y3[:, 0]) < TOL
     for name in ("k", "v"):
-        assert cache2[name].shape == (cfg.num_layers, 3, cfg.num_heads, 8, cfg.head_dim)
-        changed = np.any(np.asarray(cache2[name] != cache[name]), axis=(0, 1, 2, 4))
+        stacked, stacked3, before = (np.stack(c[name]) for c in (cache2, cache3, cache))
+        assert stacked.shape == (cfg.num_layers, 3, cfg.num_heads, 8, cfg.head_dim)
+        changed = np.any(stacked != before, axis=(0, 1, 2, 4))
         assert changed.tolist() == [False] * 5 + [True] + [False] * 2
-        assert _max_diff(cache2[name], cache3[name]) < TOL
+        assert _max_diff(stacked, stacked3) < TOL
     assert np.asarray(cache2["mask"]).tolist() == [[True] * 6 + [False] * 2] * 3
 
 
@@ -253,7 +254,8 @@ def test_prefill_then_decode_equals_full_forward():
     x = _inputs(13, batch, length, cfg.width)
     full = _forward(model, params, x)
     y_prefix, cache = _prefill(model, length)(params, x[:, :prefix], jnp.ones((batch, prefix), bool))
-    assert cache["k"].shape == (cfg.num_layers, batch, cfg.num_heads, length, cfg.head_dim)
+    assert len(cache["k"]) == len(cache["v"]) == cfg.num_layers
+    assert all(k.shape == (batch, cfg.num_heads, length, cfg.head_dim) for k in cache["k"] + cache["v"])
     outputs = [y_prefix]
 
     def step(cache, inputs):
@@ -408,9 +410,10 @@ def test_paper_config_parameter_count():
 def test_init_cache_layout():
     cfg = tiny_config()
     cache = init_cache(cfg, 5)
-    assert cache["k"].shape == cache["v"].shape == (2, 5, 4, 32, 8)
+    assert len(cache["k"]) == len(cache["v"]) == 2
+    assert all(array.shape == (5, 4, 32, 8) and not array.any() for array in cache["k"] + cache["v"])
     assert cache["mask"].shape == (5, 32) and cache["mask"].dtype == jnp.bool_ and not cache["mask"].any()
-    assert init_cache(cfg, 2, max_len=7, dtype=jnp.bfloat16)["k"].dtype == jnp.bfloat16
+    assert all(array.dtype == jnp.bfloat16 for array in init_cache(cfg, 2, max_len=7, dtype=jnp.bfloat16)["k"])
 
 
 def test_config_errors():

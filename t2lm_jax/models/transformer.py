@@ -12,10 +12,13 @@ KV cache: a plain pytree (a dict of arrays), not Flax's mutable 'cache' collecti
 carry, donated, sharded or checkpointed like any other array:
 
     cache = {
-        "k":    [num_layers, B, num_heads, S, head_dim]   keys of every layer, slot s = sequence position s,
-        "v":    [num_layers, B, num_heads, S, head_dim]   values, same layout,
-        "mask": [B, S] bool                               True where slot s holds a real (non-padding) token,
+        "k":    (k_0, ..., k_{L-1})   keys of each layer, each [B, num_heads, S, head_dim], slot s = position s,
+        "v":    (v_0, ..., v_{L-1})   values, same layout,
+        "mask": [B, S] bool           True where slot s holds a real (non-padding) token,
     }
+
+One array per layer (not one [L, B, H, S, Dh] stack): a layer's attention then reads its own keys and values in
+place, where a stack would copy the layer's slice out of the scan carry at every step.
 
 S = cache length (`max_len`). `decode_step` at position p (scalar, or [B] per-row) writes this step's k/v and
 validity into slot p of every layer and lets the query attend to slots s <= p with mask[b, s] True. Slots past
@@ -40,7 +43,7 @@ from t2lm_jax.models.configs import fields_from_mapping
 _DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16, "float16": jnp.float16, "float64": jnp.float64}
 _INIT_STDDEV = 0.02  # GPT / T2M-GPT: Linear weights ~ N(0, 0.02), biases zero, LayerNorm (1, 0)
 
-Cache = dict[str, jax.Array]
+Cache = dict[str, Any]  # {"k": tuple of L arrays, "v": tuple of L arrays, "mask": array}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,40 +106,45 @@ def attention_mask(key_mask: jax.Array | None, length: int, causal: bool) -> jax
 
 
 def init_cache(config: TransformerConfig, batch: int, max_len: int | None = None, dtype=None) -> Cache:
-    """An empty cache: zeros "k"/"v" [L, B, H, S, Dh] and an all-False "mask" [B, S]; S = max_len or
-    config.max_len, dtype defaults to the config's compute dtype."""
+    """An empty cache: "k"/"v" tuples of L zero arrays [B, H, S, Dh] and an all-False "mask" [B, S]; S = max_len
+    or config.max_len, dtype defaults to the config's compute dtype."""
     length = config.max_len if max_len is None else max_len
     dtype = config.compute_dtype if dtype is None else dtype
-    shape = (config.num_layers, batch, config.num_heads, length, config.head_dim)
-    return {"k": jnp.zeros(shape, dtype), "v": jnp.zeros(shape, dtype), "mask": jnp.zeros((batch, length), bool)}
+    shape = (batch, config.num_heads, length, config.head_dim)
+    layers = range(config.num_layers)
+    return {"k": tuple(jnp.zeros(shape, dtype) for _ in layers), "v": tuple(jnp.zeros(shape, dtype) for _ in layers),
+            "mask": jnp.zeros((batch, length), bool)}
 
 
 def _check_cache(config: TransformerConfig, cache: Cache) -> tuple[int, int]:
     """Asserts the cache layout; returns (B, S)."""
     assert set(cache) == {"k", "v", "mask"}, f"KV cache: expected keys ['k', 'mask', 'v'], got {sorted(cache)}"
     batch, length = cache["mask"].shape
-    shape = (config.num_layers, batch, config.num_heads, length, config.head_dim)
-    chex.assert_shape([cache["k"], cache["v"]], shape)
+    for name in ("k", "v"):
+        assert isinstance(cache[name], (tuple, list)) and len(cache[name]) == config.num_layers, (
+            f"KV cache: {name!r} must hold one array per layer ({config.num_layers})")
+        chex.assert_shape(list(cache[name]), (batch, config.num_heads, length, config.head_dim))
     return batch, length
 
 
-def _write_slot(array: jax.Array, update: jax.Array, position: jax.Array, layer: int | None) -> jax.Array:
-    """Writes `update` ([B, H, Dh] for k/v with a layer index, [B] for the mask) at slot `position`.
+def _write_slot(array: jax.Array, update: jax.Array, position: jax.Array) -> jax.Array:
+    """Writes `update` ([B, H, Dh] into a layer's k or v [B, H, S, Dh]; [B] into the mask [B, S]) at slot
+    `position`.
 
     Scalar position: one `dynamic_update_slice`. Per-row position [B]: a scatter with row-wise slots.
     """
     update = update.astype(array.dtype)
     batch = update.shape[0]
+    keys = update.ndim == 3
     if position.ndim == 0:
         zero = jnp.zeros((), jnp.int32)
-        if layer is None:  # mask [B, S]
-            return jax.lax.dynamic_update_slice(array, update[:, None], (zero, position))
-        start = (jnp.asarray(layer, jnp.int32), zero, zero, position, zero)
-        return jax.lax.dynamic_update_slice(array, update[None, :, :, None, :], start)
+        if keys:
+            return jax.lax.dynamic_update_slice(array, update[:, :, None, :], (zero, zero, position, zero))
+        return jax.lax.dynamic_update_slice(array, update[:, None], (zero, position))
     rows = jnp.arange(batch)
-    if layer is None:
-        return array.at[rows, position].set(update)
-    return array.at[layer, rows, :, position, :].set(update)
+    if keys:
+        return array.at[rows, :, position, :].set(update)
+    return array.at[rows, position].set(update)
 
 
 # ----------------------------------------------------------------------------- modules
@@ -230,17 +238,17 @@ class TransformerBlock(nn.Module):
         outputs = self._mlp_residual(hidden, deterministic)
         return (outputs, kv) if return_kv else outputs
 
-    def decode(self, inputs: jax.Array, cache_k: jax.Array, cache_v: jax.Array, layer: int,
-               position: jax.Array, slot_mask: jax.Array):
-        """One cached step (deterministic). inputs [B, 1, C]; cache_k/v the full [L, B, H, S, Dh] arrays; writes
-        this layer's k/v at `position` and attends to the slots allowed by slot_mask [B, 1, 1, S].
+    def decode(self, inputs: jax.Array, cache_k: jax.Array, cache_v: jax.Array, position: jax.Array,
+               slot_mask: jax.Array):
+        """One cached step (deterministic). inputs [B, 1, C]; cache_k/v this layer's [B, H, S, Dh]; writes this
+        step's k/v at `position` and attends to the slots allowed by slot_mask [B, 1, 1, S].
 
         Returns (outputs [B, 1, C], cache_k, cache_v).
         """
         query, key, value = self.attn.project(self.ln_attn(inputs))
-        cache_k = _write_slot(cache_k, key[:, :, 0], position, layer)
-        cache_v = _write_slot(cache_v, value[:, :, 0], position, layer)
-        attended = self.attn.attend(query, cache_k[layer], cache_v[layer], slot_mask, deterministic=True)
+        cache_k = _write_slot(cache_k, key[:, :, 0], position)
+        cache_v = _write_slot(cache_v, value[:, :, 0], position)
+        attended = self.attn.attend(query, cache_k, cache_v, slot_mask, deterministic=True)
         outputs = self._mlp_residual(inputs + attended, deterministic=True)
         return outputs, cache_k, cache_v
 
@@ -300,10 +308,10 @@ class Transformer(nn.Module):
         slots = self.config.max_len if max_len is None else max_len
         assert length <= slots, f"Transformer.prefill: prefix length {length} exceeds the cache length {slots}"
         outputs, kvs = self._forward(inputs, mask, deterministic=True, return_kv=True)
-        pad = ((0, 0), (0, 0), (0, 0), (0, slots - length), (0, 0))
-        stack = lambda arrays: jnp.pad(jnp.stack(arrays).astype(self.config.compute_dtype), pad)
+        pad = ((0, 0), (0, 0), (0, slots - length), (0, 0))
+        layers = lambda arrays: tuple(jnp.pad(array.astype(self.config.compute_dtype), pad) for array in arrays)
         key_mask = jnp.ones((batch, length), bool) if mask is None else mask.astype(bool)
-        cache = {"k": stack([k for k, _ in kvs]), "v": stack([v for _, v in kvs]),
+        cache = {"k": layers([k for k, _ in kvs]), "v": layers([v for _, v in kvs]),
                  "mask": jnp.pad(key_mask, ((0, 0), (0, slots - length)))}
         _check_cache(self.config, cache)
         return outputs, cache
@@ -332,19 +340,21 @@ class Transformer(nn.Module):
         valid = jnp.ones((batch,), bool) if mask is None else jnp.asarray(mask, bool)
         chex.assert_shape(valid, (batch,))
 
-        key_mask = _write_slot(cache["mask"], valid, position, layer=None)
+        key_mask = _write_slot(cache["mask"], valid, position)
         row_position = jnp.broadcast_to(position, (batch,))
         slot_mask = (jnp.arange(slots)[None, :] <= row_position[:, None]) & key_mask  # [B, S]
         slot_mask = slot_mask[:, None, None, :]
-        cache_k, cache_v = cache["k"], cache["v"]
+        keys, values = [], []
         hidden = hidden.astype(self.config.compute_dtype)
-        for layer, block in enumerate(self.blocks):
-            hidden, cache_k, cache_v = block.decode(hidden, cache_k, cache_v, layer, position, slot_mask)
+        for block, cache_k, cache_v in zip(self.blocks, cache["k"], cache["v"]):
+            hidden, cache_k, cache_v = block.decode(hidden, cache_k, cache_v, position, slot_mask)
+            keys.append(cache_k)
+            values.append(cache_v)
         outputs = self.ln_final(hidden)
         if squeeze:
             outputs = outputs[:, 0]
         chex.assert_shape(outputs, inputs.shape)
-        return outputs, {"k": cache_k, "v": cache_v, "mask": key_mask}
+        return outputs, {"k": tuple(keys), "v": tuple(values), "mask": key_mask}
 
 
 # ----------------------------------------------------------------------------- functional wrappers
