@@ -23,6 +23,7 @@ from t2lm_jax.models.text2code import Text2CodeConfig, condition, h2_step, init_
 from t2lm_jax.text.features import TextFeatures
 
 _BUCKET = 8  # code-step buckets: max(lengths) rounded up to a multiple of this, capped at max_code_len
+_H1_ROWS = 128  # larger batches run H1 in blocks of this many sentences (its activations' memory)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +94,22 @@ def code_bucket(cfg: Text2CodeConfig, max_length: int) -> int:
     return min(-(-int(max_length) // _BUCKET) * _BUCKET, cfg.max_code_len)
 
 
+def _conditioned(cfg: Text2CodeConfig, params, text, lengths: jax.Array, num_steps: int):
+    """H1's (cond [B, T, W], mask [B, T]) of `condition`, run over blocks of `_H1_ROWS` sentences (`lax.map`)
+    when the batch is larger: H1's activations (B x (P + T) rows of the MLP's inner width) then take the memory
+    of one block instead of the whole batch. Each sentence's rows are computed as they are in one batch."""
+    batch = lengths.shape[0]
+    if batch <= _H1_ROWS:
+        return condition(cfg, params, text, lengths, num_steps)
+    blocks = -(-batch // _H1_ROWS)
+    rows = jnp.minimum(jnp.arange(blocks * _H1_ROWS), batch - 1)  # the last block padded with the last sentence
+    blocked = lambda array: array[rows].reshape(blocks, _H1_ROWS, *array.shape[1:])
+    cond, mask = jax.lax.map(lambda part: condition(cfg, params, part[0], part[1], num_steps),
+                             (jax.tree_util.tree_map(blocked, text), blocked(lengths)))
+    unblocked = lambda array: array.reshape(blocks * _H1_ROWS, *array.shape[2:])[:batch]
+    return unblocked(cond), unblocked(mask)
+
+
 def _h2_scan(cfg: Text2CodeConfig, params, cond: jax.Array, mask: jax.Array, step_fn, forced=None):
     """Runs H2 over positions 0..T-1 in `lax.scan` with a KV cache of T slots.
 
@@ -122,7 +139,7 @@ def _teacher_forced_logits_impl(cfg: Text2CodeConfig, params, text, lengths: jax
     """Teacher-forced logits [B, T, K, C] of codes_in [B, T, K] computed the sampler's way (H1 once, cached H2
     steps in `lax.scan`); equals `Text2Code.apply(..., codes_in, deterministic=True)` on real steps."""
     num_steps = codes_in.shape[1]
-    cond, mask = condition(cfg, params, text, lengths, num_steps)
+    cond, mask = _conditioned(cfg, params, text, lengths, num_steps)
     forced = jnp.swapaxes(jnp.asarray(codes_in, jnp.int32), 0, 1)
 
     def step_fn(t, logits, mask_t, forced_t):
@@ -135,7 +152,7 @@ def _teacher_forced_logits_impl(cfg: Text2CodeConfig, params, text, lengths: jax
 def _sample_impl(cfg: Text2CodeConfig, params, text, lengths, rng, sampling: SamplingConfig,
                  num_steps: int) -> jax.Array:
     """Codes int32 [B, num_steps, K]; steps t >= lengths[b] are 0."""
-    cond, mask = condition(cfg, params, text, lengths, num_steps)
+    cond, mask = _conditioned(cfg, params, text, lengths, num_steps)
 
     def step_fn(t, logits, mask_t, forced_t):
         codes_t = choose_codes(logits, jax.random.fold_in(rng, t), sampling)

@@ -186,3 +186,15 @@ def test_corpus_labels_carry_family_shared_attributes_and_mirrored_sides(tmp_pat
     assert labels["a person rolls forward."] == (None, {"clip": "roll"})
     (tmp_path / "metadata.json").unlink()
     assert caption_labels(tmp_path) == {}
+
+
+def test_the_nearest_columns_are_a_stable_argsort_of_the_scores_ties_included():
+    from t2lm_jax.models.caption_index import _top_columns
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        size = int(rng.integers(1, 60))
+        row = np.round(rng.normal(size=size), int(rng.integers(0, 3))).astype(np.float32)  # rounding makes ties
+        count = int(rng.integers(1, size + 1))
+        expected = np.argsort(-row, kind="stable")[:count]
+        np.testing.assert_array_equal(_top_columns(row, count), expected)

@@ -201,6 +201,14 @@ def _unit(vectors: np.ndarray) -> np.ndarray:
     return vectors / np.maximum(np.linalg.norm(vectors, axis=-1, keepdims=True), 1e-12)
 
 
+def _top_columns(row: np.ndarray, count: int) -> np.ndarray:
+    """The columns of the `count` largest entries of `row`, largest first, ties by column (what a stable
+    argsort of -row gives first), found among the entries at least the count-th largest only."""
+    kth = np.partition(row, row.size - count)[row.size - count]
+    candidates = np.flatnonzero(row >= kth)
+    return candidates[np.argsort(-row[candidates], kind="stable")][:count]
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class CaptionIndex:
     """The stored index (see the module doc). texts / families / attributes: the kept captions; mean [D],
@@ -233,9 +241,9 @@ class CaptionIndex:
         """The `Understanding` of each unit query [B, D] (embedded by the model's backbone)."""
         scores = self.scores(queries)
         count = min(nearest, scores.shape[1])
-        top = np.argsort(-scores, axis=1, kind="stable")[:, :count]
         out = []
-        for row, columns in zip(scores, top):
+        for row in scores:
+            columns = _top_columns(row, count)
             neighbours = tuple(Neighbour(self.texts[c], float(row[c]), self.families[c], self.attributes[c])
                                for c in columns)
             known = None if self.threshold is None else bool(row[columns[0]] >= self.threshold)

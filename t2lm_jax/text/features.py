@@ -50,10 +50,16 @@ def fixed_length_tokens(hidden: np.ndarray, mask: np.ndarray, length: int) -> tu
 
 def text_features(backbone, texts: Sequence[str], max_tokens: int = 0, batch_size: int = 64) -> TextFeatures:
     """TextFeatures of `texts` (numpy, float32): pooled embeddings, plus the first `max_tokens` token states
-    when max_tokens > 0."""
+    when max_tokens > 0. A text that occurs several times is run through the backbone once (a long stream
+    repeats its sentences; the rows of a repeat are copies of its first occurrence)."""
     texts = list(texts)
     if not texts:
         raise T2LMError("no texts to embed")
+    distinct = list(dict.fromkeys(texts))
+    if len(distinct) < len(texts):
+        row_of = {text: row for row, text in enumerate(distinct)}
+        features = text_features(backbone, distinct, max_tokens, batch_size)
+        return select_rows(features, np.array([row_of[text] for text in texts]))
     embedding = np.asarray(backbone.embed(texts, batch_size=batch_size), np.float32)
     if not max_tokens:
         return TextFeatures(embedding)
