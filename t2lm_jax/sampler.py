@@ -97,7 +97,8 @@ def code_bucket(cfg: Text2CodeConfig, max_length: int) -> int:
 def _conditioned(cfg: Text2CodeConfig, params, text, lengths: jax.Array, num_steps: int):
     """H1's (cond [B, T, W], mask [B, T]) of `condition`, run over blocks of `_H1_ROWS` sentences (`lax.map`)
     when the batch is larger: H1's activations (B x (P + T) rows of the MLP's inner width) then take the memory
-    of one block instead of the whole batch. Each sentence's rows are computed as they are in one batch."""
+    of one block instead of the whole batch. At the bundled model's and the paper's sizes each sentence's rows
+    are bit for bit those of one pass (tests/test_sampler.py); XLA may round tiny widths differently (<= 1e-6)."""
     batch = lengths.shape[0]
     if batch <= _H1_ROWS:
         return condition(cfg, params, text, lengths, num_steps)

@@ -152,3 +152,42 @@ def test_one_compilation_per_bucket(params, monkeypatch):
         assert codes.shape == (2, 8, CFG.num_books)
     with pytest.raises(AssertionError):
         sampler.sample(_text(2), np.array([9, 2], np.int32), jax.random.PRNGKey(1), sampling)
+
+
+def _h1_whole_and_blocked(cfg, params, text, lengths):
+    from t2lm_jax.models.text2code import condition
+
+    whole = jax.jit(lambda p, t, n: condition(cfg, p, t, n, cfg.max_code_len))(params, text, lengths)
+    blocked = jax.jit(lambda p, t, n: sampler_module._conditioned(cfg, p, t, n, cfg.max_code_len))(
+        params, text, lengths)
+    return whole, blocked
+
+
+def test_h1_in_blocks_equals_h1_over_the_whole_batch(params):
+    """Batches larger than the sampler's H1 block run H1 block by block (the last block padded): cond and mask
+    equal those of one pass over the whole batch; at this tiny width XLA's kernels round a few rows
+    differently at the two batch sizes (<= 1e-6)."""
+    batch = 2 * sampler_module._H1_ROWS + 37
+    lengths = jnp.asarray(np.random.default_rng(9).integers(1, CFG.max_code_len + 1, batch), jnp.int32)
+    whole, blocked = _h1_whole_and_blocked(CFG, params, _text(batch, seed=9), lengths)
+    np.testing.assert_array_equal(np.asarray(blocked[1]), np.asarray(whole[1]))
+    assert blocked[0].shape == whole[0].shape
+    np.testing.assert_allclose(np.asarray(blocked[0]), np.asarray(whole[0]), rtol=0, atol=1e-6)
+
+
+def test_h1_in_blocks_is_bit_equal_for_the_bundled_model():
+    """At the bundled model's sizes (token states included) the blocked H1 is the whole-batch H1 bit for bit,
+    so long streams keep the codes one batch gives."""
+    from t2lm_jax.generate import load_demo_model
+    from t2lm_jax.text.features import TextFeatures
+
+    sampler = load_demo_model().sampler
+    cfg, batch = sampler.config, sampler_module._H1_ROWS + 45
+    rng = np.random.default_rng(4)
+    text = TextFeatures(rng.normal(size=(batch, cfg.text_dim)).astype(np.float32),
+                        rng.normal(size=(batch, cfg.text_tokens, cfg.token_width)).astype(np.float32),
+                        rng.random((batch, cfg.text_tokens)) < 0.4)
+    lengths = jnp.asarray(rng.integers(1, cfg.max_code_len + 1, batch), jnp.int32)
+    whole, blocked = _h1_whole_and_blocked(cfg, sampler.params, text, lengths)
+    for got, expected in zip(blocked, whole):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
