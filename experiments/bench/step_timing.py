@@ -26,13 +26,15 @@ def time_update(update, state, batch, steps: int):
     return state, tflop, first, times
 
 
-def matmul_ceiling_gflops(m: int = 4096, k: int = 4096, n: int = 4096, repeats: int = 5) -> float:
-    """GFLOP/s of the best of `repeats` jitted float32 [m, k] @ [k, n] products (about 1 GFLOP of them per
-    timing): the default 4096-cube is the machine's practical ceiling for matmul-bound steps, measured in the
-    same run as them; a step's own shapes give the ceiling at those shapes."""
+def matmul_ceiling_gflops(m: int = 4096, k: int = 4096, n: int = 4096, repeats: int = 5,
+                          flop_per_timing: float = 1e9) -> float:
+    """GFLOP/s of the best of `repeats` jitted float32 [m, k] @ [k, n] products (at least one, about
+    `flop_per_timing` FLOP of them per timing): the default 4096-cube is a CPU's practical ceiling for
+    matmul-bound steps, measured in the same run as them; a step's own shapes give the ceiling at those shapes.
+    A GPU needs a larger cube and tens of ms per timing (experiments/bench/run_all.py)."""
     a = jax.random.normal(jax.random.PRNGKey(0), (m, k), jax.numpy.float32)
     b = jax.random.normal(jax.random.PRNGKey(1), (k, n), jax.numpy.float32)
-    calls = max(1, int(1e9 // (2 * m * k * n)))
+    calls = max(1, int(flop_per_timing // (2 * m * k * n)))
 
     @jax.jit
     def product(x, y):

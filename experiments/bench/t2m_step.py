@@ -24,6 +24,31 @@ from t2lm_jax.train.text2code import make_loss_fn
 from t2lm_jax.train.vqvae import count_parameters
 
 
+def jax_step(config_name: str, batch_size: int, steps: int, books: int = 2, codebook: int = 256):
+    """(state, Text2CodeConfig, stage config, devices, TFLOP per step, first-call seconds, timed step seconds) of
+    the project's text-to-code update at `batch_size` on random data (see the module doc)."""
+    config = t2m_configs.get_config(config_name)
+    code_steps = config.data.max_frames // 4
+    cfg = text2code_config(config.model, text_dim=384, num_books=books, codebook_size=codebook,
+                           max_code_len=code_steps, text_tokens=config.text.tokens,
+                           token_dim=384 if config.text.tokens else 0)
+    mesh = make_mesh()
+    optimizer = adamw_with_warmup_step_decay(config.optim.lr, 10, (), grad_clip=config.optim.grad_clip)
+    state, sharding = create_train_state(lambda rng: (init_text2code(cfg, rng, batch=1)["params"], {}), optimizer,
+                                         jax.random.PRNGKey(0), mesh)
+    update = make_update_fn(make_loss_fn(cfg, config.corruption.prob, config.corruption.uniform), optimizer, mesh,
+                            sharding, batch_sharding(mesh))
+    rng = np.random.default_rng(0)
+    embedding = rng.normal(size=(batch_size, 384)).astype(np.float32)
+    embedding /= np.linalg.norm(embedding, axis=1, keepdims=True)
+    tokens = (rng.normal(size=(batch_size, config.text.tokens, 384)).astype(np.float32),
+              np.ones((batch_size, config.text.tokens), bool)) if config.text.tokens else (None, None)
+    batch = {"codes": rng.integers(0, codebook, size=(batch_size, code_steps, books)).astype(np.int32),
+             "lengths": np.full(batch_size, code_steps, np.int32), "text": TextFeatures(embedding, *tokens)}
+    state, tflop, first, times = time_update(update, state, shard_batch(batch, mesh), steps)
+    return state, cfg, config, mesh.size, tflop, first, times
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", default="paper", choices=["paper", "tiny", "demo"])
@@ -32,26 +57,11 @@ def main() -> None:
     parser.add_argument("--books", type=int, default=2)
     parser.add_argument("--codebook", type=int, default=256)
     args = parser.parse_args()
-    config = t2m_configs.get_config(args.config)
+    state, cfg, config, devices, tflop, compile_seconds, times = jax_step(args.config, args.batch, args.steps,
+                                                                          args.books, args.codebook)
     steps = config.data.max_frames // 4
-    cfg = text2code_config(config.model, text_dim=384, num_books=args.books, codebook_size=args.codebook,
-                           max_code_len=steps, text_tokens=config.text.tokens, token_dim=384 if config.text.tokens else 0)
-    mesh = make_mesh()
-    optimizer = adamw_with_warmup_step_decay(config.optim.lr, 10, (), grad_clip=config.optim.grad_clip)
-    state, sharding = create_train_state(lambda rng: (init_text2code(cfg, rng, batch=1)["params"], {}), optimizer,
-                                         jax.random.PRNGKey(0), mesh)
-    update = make_update_fn(make_loss_fn(cfg, config.corruption.prob, config.corruption.uniform), optimizer, mesh,
-                            sharding, batch_sharding(mesh))
-    rng = np.random.default_rng(0)
-    embedding = rng.normal(size=(args.batch, 384)).astype(np.float32)
-    embedding /= np.linalg.norm(embedding, axis=1, keepdims=True)
-    tokens = (rng.normal(size=(args.batch, config.text.tokens, 384)).astype(np.float32),
-              np.ones((args.batch, config.text.tokens), bool)) if config.text.tokens else (None, None)
-    batch = {"codes": rng.integers(0, args.codebook, size=(args.batch, steps, args.books)).astype(np.int32),
-             "lengths": np.full(args.batch, steps, np.int32), "text": TextFeatures(embedding, *tokens)}
-    state, tflop, compile_seconds, times = time_update(update, state, shard_batch(batch, mesh), args.steps)
     print(f"config {args.config}: width {cfg.width}, H1 {config.model.h1_layers} + H2 {config.model.h2_layers} layers, "
-          f"K={args.books} C={args.codebook}; {jax.devices()[0].platform} x{mesh.size}; "
+          f"K={args.books} C={args.codebook}; {jax.devices()[0].platform} x{devices}; "
           f"{count_parameters(state.params):,} parameters")
     print(f"batch {args.batch} x {steps} code steps: first step {compile_seconds:.2f} s; "
           f"step {np.mean(times):.3f} s mean of {args.steps} ({', '.join(f'{t:.3f}' for t in times)}); "
