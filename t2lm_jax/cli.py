@@ -714,7 +714,8 @@ def version() -> str:
 def main(argv: Optional[Sequence[str]] = None, compilation_cache: bool = False) -> int:
     """Parses the command's flags, runs it; returns the exit code (2 for user errors; 130 / 143 after Ctrl-C /
     SIGTERM, `t2lm_jax.interrupts`: one line, nothing half written). `compilation_cache`: turn on JAX's
-    persistent compilation cache before the command runs (`t2lm_jax.compilation_cache`)."""
+    persistent compilation cache and the program store before the command runs (`t2lm_jax.compilation_cache`,
+    `t2lm_jax.programs`)."""
     from t2lm_jax.interrupts import StopSignals
 
     args = list(sys.argv if argv is None else argv)[1:]
@@ -773,8 +774,10 @@ def _parse_and_run(args: list[str], compilation_cache: bool) -> int:
 
         if compilation_cache:
             from t2lm_jax.compilation_cache import enable_compilation_cache
+            from t2lm_jax.programs import enable_program_store
 
             enable_compilation_cache()
+            enable_program_store()
     try:
         COMMANDS[command](flag_values)
     except T2LMError as error:

@@ -63,9 +63,11 @@ class CheckedFileCache:
     """What JAX asks of a persistent cache (``jax._src.compilation_cache_interface.CacheInterface``: get and put
     by key, the folder as ``_path``) over one folder of checked entries (see the module doc)."""
 
-    def __init__(self, path: str | os.PathLike, writable: bool = True):
+    def __init__(self, path: str | os.PathLike, writable: bool = True, what: str = "JAX compilation cache",
+                 again: str = "compiling the program again"):
         self._path = Path(path)
         self.writable = writable
+        self.what, self.again = what, again  # how a warning names the cache and what happens next
 
     def entry_path(self, key: str) -> Path:
         return self._path / f"{key}{ENTRY_SUFFIX}"
@@ -77,8 +79,7 @@ class CheckedFileCache:
         except FileNotFoundError:
             return None
         except OSError as error:
-            _warn(f"JAX compilation cache entry {path} cannot be read ({error.strerror or error}); compiling the "
-                  f"program again")
+            _warn(f"{self.what} entry {path} cannot be read ({error.strerror or error}); {self.again}")
             return None
         value, problem = unpack_entry(key, data)
         if problem is None:
@@ -88,8 +89,8 @@ class CheckedFileCache:
                 path.unlink(missing_ok=True)
             except OSError:
                 pass
-        _warn(f"JAX compilation cache entry {path} is damaged ({problem}); "
-              f"{'removed it, ' if self.writable else ''}compiling the program again")
+        _warn(f"{self.what} entry {path} is damaged ({problem}); "
+              f"{'removed it, ' if self.writable else ''}{self.again}")
         return None
 
     def put(self, key: str, value: bytes) -> None:
@@ -99,7 +100,7 @@ class CheckedFileCache:
             _write_whole(self.entry_path(key), pack_entry(key, value))
         except OSError as error:
             self.writable = False
-            _warn(f"JAX compilation cache folder {self._path} cannot be written ({error.strerror or error}); "
+            _warn(f"{self.what} folder {self._path} cannot be written ({error.strerror or error}); "
                   f"using it read-only")
 
     def clear(self) -> None:

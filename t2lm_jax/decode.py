@@ -19,7 +19,8 @@ velocities are mixed (positions are integrated from them later), rotations are m
 the rotation manifold) and contacts become fractional.
 
 The jitted decodes are module-level functions with the (hashable) `VQVAEConfig` as a static argument and the
-arrays as ordinary arguments: one compilation per config and input shape, shared by every decoder object.
+arrays as ordinary arguments: one compilation per config and input shape, shared by every decoder object; with
+the program store on (`t2lm_jax.programs`) they are read from it instead of traced.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from t2lm_jax.errors import T2LMError
 from t2lm_jax.models.quantizer import codes_to_latents
 from t2lm_jax.models.transition import insert_transitions
 from t2lm_jax.models.vqvae import VQVAE, Decoder, VQVAEConfig, decoder_receptive_field
+from t2lm_jax.programs import call
 
 Segments = list[tuple[int, int]]
 
@@ -176,7 +178,8 @@ class MotionDecoder:
 
     def _decode_one(self, codes: np.ndarray) -> np.ndarray:
         """Normalised features [l*Tz, D] of codes [Tz, K], decoded in one call."""
-        features = _decode_codes(self.config, self.params, self.codebooks, jnp.asarray(codes)[None])
+        features = call("decode.decode_codes", _decode_codes,
+                        (self.config, self.params, self.codebooks, jnp.asarray(codes)[None]), static_argnums=(0,))
         return np.asarray(features[0], np.float32)
 
     def decode_normalized(self, code_segments: Sequence, method: str = "concat",
@@ -210,8 +213,8 @@ class MotionDecoder:
         window = codes[first:last]
         size = -(-len(window) // bucket) * bucket
         padded = np.concatenate([window, np.zeros((size - len(window), self.num_books), np.int32)], axis=0)
-        features = _window_decode(self.config, self.params, self.codebooks, jnp.asarray(padded)[None],
-                                  jnp.asarray(len(window), jnp.int32))[0]
+        features = call("decode.window_decode", _window_decode, (self.config, self.params, self.codebooks,
+                        jnp.asarray(padded)[None], jnp.asarray(len(window), jnp.int32)), static_argnums=(0,))[0]
         offset = first * frames_per_code
         return self.denormalize(np.asarray(features[start - offset:stop - offset]))
 
@@ -284,8 +287,8 @@ class MotionDecoder:
             if valid < window:
                 window_codes = np.concatenate(
                     [window_codes, np.zeros((window - valid, self.num_books), np.int32)], axis=0)
-            features = _window_decode(self.config, self.params, self.codebooks, jnp.asarray(window_codes)[None],
-                                      jnp.asarray(valid, jnp.int32))[0]
+            features = call("decode.window_decode", _window_decode, (self.config, self.params, self.codebooks,
+                            jnp.asarray(window_codes)[None], jnp.asarray(valid, jnp.int32)), static_argnums=(0,))[0]
             windows += 1
             out = features[(emitted - start) * frames_per_code:(emit_stop - start) * frames_per_code]
             emitted = emit_stop
@@ -360,8 +363,9 @@ def _transition(decoder: MotionDecoder, segments: list[np.ndarray], blend_frames
         raise T2LMError("transition decode: the VQ-VAE has no transition latents (transition_latents=0); use "
                         "the concat method, or a VQ-VAE trained with transition latents")
     lengths = tuple(len(codes) for codes in segments)
-    features = _transition_decode(decoder.config, decoder.params, decoder.codebooks, decoder.transition,
-                                  jnp.asarray(np.concatenate(segments, axis=0)), lengths)
+    features = call("decode.transition_decode", _transition_decode,
+                    (decoder.config, decoder.params, decoder.codebooks, decoder.transition,
+                     jnp.asarray(np.concatenate(segments, axis=0)), lengths), static_argnums=(0, 5))
     frames = decoder.frames_per_code
     bounds = _tile([frames * length for length in lengths], overlap=-frames * decoder.transition_latents)
     features = np.asarray(features, np.float32)

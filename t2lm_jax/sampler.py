@@ -207,12 +207,18 @@ class CodeSampler:
         if num_steps is None:
             num_steps = code_bucket(cfg, steps.max())
         assert steps.max() <= num_steps <= cfg.max_code_len, (num_steps, steps.max(), cfg.max_code_len)
-        return _sample(cfg, self.params, self._text(text, len(steps)), jnp.asarray(steps, jnp.int32), rng,
-                       sampling, int(num_steps))
+        from t2lm_jax.programs import call
+
+        return call("sampler.sample", _sample, (cfg, self.params, self._text(text, len(steps)),
+                                                jnp.asarray(steps, jnp.int32), rng, sampling, int(num_steps)),
+                    static_argnums=(0, 5, 6))
 
     def teacher_forced_logits(self, text, steps, codes_in: jax.Array) -> jax.Array:
         """Logits [B, T, K, C] of codes_in [B, T, K] through the sampler's cached scan (for checks against
         the full-sequence model)."""
+        from t2lm_jax.programs import call
+
         steps = self._lengths(steps, self.config.max_code_len)
-        return _teacher_forced_logits(self.config, self.params, self._text(text, len(steps)),
-                                      jnp.asarray(steps, jnp.int32), codes_in)
+        return call("sampler.teacher_forced_logits", _teacher_forced_logits,
+                    (self.config, self.params, self._text(text, len(steps)), jnp.asarray(steps, jnp.int32),
+                     codes_in), static_argnums=(0,))

@@ -194,8 +194,12 @@ def _check_sizes(vqvae: VQVAE, text2code: Text2CodeConfig, where: str) -> None:
 @functools.lru_cache(maxsize=8)
 def _expected_shapes(vqvae: VQVAE, text2code: Text2CodeConfig):
     """(VQ-VAE params, VQ-VAE extra, text-to-code params) as ShapeDtypeStructs: what the configs build."""
-    params, extra = jax.eval_shape(vqvae.init, jax.random.PRNGKey(0))
-    text2code_params = jax.eval_shape(lambda key: init_text2code(text2code, key), jax.random.PRNGKey(0))["params"]
+    from t2lm_jax.programs import output_shapes
+
+    key = jax.ShapeDtypeStruct((2,), np.uint32)  # a PRNGKey's
+    params, extra = output_shapes("bundle.vqvae_init", VQVAE.init, (vqvae, key), static_argnums=(0,))
+    text2code_params = output_shapes("bundle.text2code_init", init_text2code, (text2code, key),
+                                     static_argnums=(0,))["params"]
     return params, extra, text2code_params, vqvae.codebooks(params, extra).shape
 
 

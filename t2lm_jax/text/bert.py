@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.programs import output_shapes
 from t2lm_jax.text.weights import load_safetensors_tree, merged_name_parts
 
 __all__ = [
@@ -313,5 +314,6 @@ def load_bert_params(folder: str | os.PathLike, config: BertConfig | None = None
     path = _weights_file(folder)
     if config is None:
         config = BertConfig.from_folder(path.parent)
-    expected = jax.eval_shape(lambda: init_bert_params(config, jax.random.PRNGKey(0)))
+    expected = output_shapes("bert.init", init_bert_params, (config, jax.ShapeDtypeStruct((2,), jnp.uint32)),
+                             static_argnums=(0,))
     return load_safetensors_tree(path, expected, _flax_path, "a BERT encoder", path.parent / CONFIG_FILE)

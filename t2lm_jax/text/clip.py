@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.programs import StoredProgram, output_shapes
 from t2lm_jax.text.encoding import (
     WEIGHTS_FILE,
     BucketedTextEncoder,
@@ -380,7 +381,8 @@ def load_clip_text_params(folder: str | os.PathLike, config: CLIPTextConfig | No
     path = _weights_file(folder)
     if config is None:
         config = CLIPTextConfig.from_folder(path.parent)
-    expected = jax.eval_shape(lambda: init_clip_text_params(config, jax.random.PRNGKey(0)))
+    expected = output_shapes("clip.init", init_clip_text_params, (config, jax.ShapeDtypeStruct((2,), jnp.uint32)),
+                             static_argnums=(0,))
     return load_safetensors_tree(path, expected, _flax_path, "a CLIP text tower", path.parent / CONFIG_FILE)
 
 
@@ -448,8 +450,10 @@ class CLIPTextEncoder(BucketedTextEncoder):
             embeds = clip_text_apply(config, params, input_ids, attention_mask, precision).text_embeds
             return l2_normalize(embeds) if normalize_flag else embeds
 
-        self._hidden_fn = jax.jit(hidden_fn)
-        self._sentence_fn = jax.jit(sentence_fn)
+        weights = lambda: self.weights_hash  # noqa: E731 - the stored programs' model fingerprint
+        self._hidden_fn = StoredProgram("clip.hidden_states", jax.jit(hidden_fn), (config, precision), weights)
+        self._sentence_fn = StoredProgram("clip.sentence_embedding", jax.jit(sentence_fn),
+                                          (config, precision, normalize_flag), weights)
 
     # --- tokenization -----------------------------------------------------------------------------------
 

@@ -23,6 +23,7 @@ from typing import Sequence
 import jax
 
 from t2lm_jax.errors import T2LMError
+from t2lm_jax.programs import StoredProgram
 from t2lm_jax.text.encoding import BucketedTextEncoder, TokenBatch, TokenOutputs, file_sha256, load_tokenizer, token_ids
 from t2lm_jax.text.bert import (
     WEIGHTS_FILE,
@@ -119,8 +120,10 @@ class MiniLMEncoder(BucketedTextEncoder):
             pooled = mean_pool(hidden, attention_mask)
             return l2_normalize(pooled) if self.normalize else pooled
 
-        self._hidden_fn = jax.jit(hidden_fn)
-        self._sentence_fn = jax.jit(sentence_fn)
+        weights = lambda: self.weights_hash  # noqa: E731 - the stored programs' model fingerprint
+        self._hidden_fn = StoredProgram("minilm.hidden_states", jax.jit(hidden_fn), (config, precision), weights)
+        self._sentence_fn = StoredProgram("minilm.sentence_embedding", jax.jit(sentence_fn),
+                                          (config, precision, self.normalize), weights)
 
     def _read_sentence_transformers_config(self, folder: Path, max_length: int | None) -> None:
         st_config_path = folder / "sentence_bert_config.json"
