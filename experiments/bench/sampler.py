@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from step_timing import matmul_ceiling_gflops, read_bandwidth_gbs
+from step_timing import best_seconds, matmul_ceiling_gflops, read_bandwidth_gbs
 
 from t2lm_jax.configs import t2m as t2m_configs
 from t2lm_jax.models.text2code import Text2Code, init_text2code, step_mask, text2code_config
@@ -115,13 +115,7 @@ def streamed_step_seconds(matmuls, steps: int, repeats: int = 5) -> float:
             return x + 1e-9 * total
         return jax.lax.fori_loop(0, steps, step, start)
 
-    jax.block_until_ready(run(weights, start))
-    best = float("inf")
-    for _ in range(repeats):
-        begin = time.perf_counter()
-        jax.block_until_ready(run(weights, start))
-        best = min(best, time.perf_counter() - begin)
-    return best
+    return best_seconds(run, weights, start, repeats=repeats)
 
 
 def block_matmul_roofline(cfg, batch: int, steps: int) -> dict:

@@ -26,6 +26,17 @@ def time_update(update, state, batch, steps: int):
     return state, tflop, first, times
 
 
+def best_seconds(fn, *args, repeats: int = 5) -> float:
+    """Best wall seconds of `repeats` calls of the jitted fn(*args), after one call that compiles it."""
+    jax.block_until_ready(fn(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
 def matmul_ceiling_gflops(m: int = 4096, k: int = 4096, n: int = 4096, repeats: int = 5,
                           flop_per_timing: float = 1e9) -> float:
     """GFLOP/s of the best of `repeats` jitted float32 [m, k] @ [k, n] products (at least one, about
@@ -42,13 +53,7 @@ def matmul_ceiling_gflops(m: int = 4096, k: int = 4096, n: int = 4096, repeats: 
             return acc + (x + i.astype(jax.numpy.float32)) @ y
         return jax.lax.fori_loop(0, calls, body, jax.numpy.zeros((m, n), jax.numpy.float32))
 
-    jax.block_until_ready(product(a, b))
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(product(a, b))
-        best = min(best, time.perf_counter() - start)
-    return 2.0 * m * k * n * calls / best / 1e9
+    return 2.0 * m * k * n * calls / best_seconds(product, a, b, repeats=repeats) / 1e9
 
 
 def read_bandwidth_gbs(megabytes: int = 512, repeats: int = 5) -> float:
@@ -56,11 +61,4 @@ def read_bandwidth_gbs(megabytes: int = 512, repeats: int = 5) -> float:
     ceiling for the memory-bound steps (batch-1 sampling reads every weight once per step)."""
     count = megabytes * 2 ** 20 // 4
     a = jax.numpy.ones((count,), jax.numpy.float32)
-    total = jax.jit(jax.numpy.sum)
-    jax.block_until_ready(total(a))
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        jax.block_until_ready(total(a))
-        best = min(best, time.perf_counter() - start)
-    return count * 4 / best / 1e9
+    return count * 4 / best_seconds(jax.jit(jax.numpy.sum), a, repeats=repeats) / 1e9
