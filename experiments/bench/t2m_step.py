@@ -24,9 +24,9 @@ from t2lm_jax.train.text2code import make_loss_fn
 from t2lm_jax.train.vqvae import count_parameters
 
 
-def jax_step(config_name: str, batch_size: int, steps: int, books: int = 2, codebook: int = 256):
-    """(state, Text2CodeConfig, stage config, devices, TFLOP per step, first-call seconds, timed step seconds) of
-    the project's text-to-code update at `batch_size` on random data (see the module doc)."""
+def build_step(config_name: str, batch_size: int, books: int = 2, codebook: int = 256):
+    """(update, state, sharded batch, Text2CodeConfig, stage config, mesh): the project's jitted, donated
+    text-to-code update and a random batch of `batch_size` (see the module doc)."""
     config = t2m_configs.get_config(config_name)
     code_steps = config.data.max_frames // 4
     cfg = text2code_config(config.model, text_dim=384, num_books=books, codebook_size=codebook,
@@ -45,7 +45,14 @@ def jax_step(config_name: str, batch_size: int, steps: int, books: int = 2, code
               np.ones((batch_size, config.text.tokens), bool)) if config.text.tokens else (None, None)
     batch = {"codes": rng.integers(0, codebook, size=(batch_size, code_steps, books)).astype(np.int32),
              "lengths": np.full(batch_size, code_steps, np.int32), "text": TextFeatures(embedding, *tokens)}
-    state, tflop, first, times = time_update(update, state, shard_batch(batch, mesh), steps)
+    return update, state, shard_batch(batch, mesh), cfg, config, mesh
+
+
+def jax_step(config_name: str, batch_size: int, steps: int, books: int = 2, codebook: int = 256):
+    """(state, Text2CodeConfig, stage config, devices, TFLOP per step, first-call seconds, timed step seconds) of
+    the project's text-to-code update at `batch_size` on random data (see the module doc)."""
+    update, state, batch, cfg, config, mesh = build_step(config_name, batch_size, books, codebook)
+    state, tflop, first, times = time_update(update, state, batch, steps)
     return state, cfg, config, mesh.size, tflop, first, times
 
 
