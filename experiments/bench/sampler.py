@@ -146,9 +146,11 @@ def main():
     # The matmuls of one sampling step at 32 sentences: [32, width] @ [width, 4 width] (the MLP's first layer).
     step_ceiling = matmul_ceiling_gflops(32, cfg.width, 4 * cfg.width)
     param_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree_util.tree_leaves(params))
+    # What a code step must read: H2's matrices (its input projection, blocks and heads), float32.
+    step_bytes = 4 * sum(inner * outer * count for _, inner, outer, count in sampler_matmuls(cfg, 1, STEPS)["h2_step"])
     print(f"matmul ceiling {ceiling:.1f} GFLOP/s, read bandwidth {bandwidth:.1f} GB/s, "
           f"[32, {cfg.width}] @ [{cfg.width}, {4 * cfg.width}] matmul {step_ceiling:.1f} GFLOP/s, "
-          f"parameters {param_bytes / 1e6:.1f} MB", flush=True)
+          f"parameters {param_bytes / 1e6:.1f} MB, H2's matrices {step_bytes / 1e6:.1f} MB", flush=True)
     rows, work = [], []
     for batch in (1, 32):
         text_emb, lengths = bench_input(cfg, batch)
@@ -164,7 +166,7 @@ def main():
         cost = cost[0] if isinstance(cost, (list, tuple)) else cost
         gflop = float(cost["flops"]) / 1e9
         work.append((batch, gflop, gflop / scan_best, 100 * gflop / scan_best / ceiling,
-                     param_bytes * STEPS / scan_best / 1e9, 100 * param_bytes * STEPS / scan_best / 1e9 / bandwidth))
+                     step_bytes * STEPS / scan_best / 1e9, 100 * step_bytes * STEPS / scan_best / 1e9 / bandwidth))
         print(work[-1], flush=True)
         steps = batch * STEPS
         rows.append((batch, steps / scan_best, scan_best, scan_first, steps / full_best, full_best, full_first,
@@ -199,7 +201,8 @@ def main():
         f"float32 4096 x 4096 product), {step_ceiling:.1f} GFLOP/s for the step's own shape at 32 sentences "
         f"([32, {cfg.width}] @ [{cfg.width}, {4 * cfg.width}]), read bandwidth {bandwidth:.1f} GB/s (best "
         "jitted sum of 512 MB); "
-        f"parameters {param_bytes / 1e6:.1f} MB, read once per code step. Work = XLA's FLOP count of one "
+        f"parameters {param_bytes / 1e6:.1f} MB, of which H2's matrices ({step_bytes / 1e6:.1f} MB) are read once "
+        "per code step. Work = XLA's FLOP count of one "
         "teacher-forced forward over the same steps.",
         "",
         "| sentences | GFLOP per call | GFLOP/s | % of matmul ceiling | % of the step-shape matmul | "
@@ -218,7 +221,7 @@ def main():
         "GFLOP), each timed in this run at its own shape (`block_matmul_roofline`). 'Hot' gives every shape the "
         "rate of one jitted product repeated on the same weights; 'streamed' times H2's steps as a chain of "
         "only its matmuls with every weight matrix its own, read from memory each step as the sampler must "
-        f"({param_bytes / 1e6:.1f} MB of weights per step).",
+        f"({step_bytes / 1e6:.1f} MB of H2's matrices per step).",
         "",
         "| roofline | H1 s | H2 s | total s | sampler s | sampler / roofline |",
         "|---|---:|---:|---:|---:|---:|",
