@@ -24,6 +24,7 @@ from t2lm_jax.models.text2code import Text2Code, init_text2code, step_mask, text
 from t2lm_jax.sampler import CodeSampler, SamplingConfig
 
 STEPS = 49
+ROUNDS = 3  # alternations of the sampler's timing and its roofline's
 RESULTS = pathlib.Path(__file__).resolve().parents[1] / "results" / "sampler_bench.md"
 
 
@@ -173,8 +174,20 @@ def main():
                      full_best / scan_best, agree))
         print(rows[-1], flush=True)
 
-    roofline = block_matmul_roofline(cfg, 32, STEPS)
-    sampler_s = rows[-1][2]
+    # The sampler and its roofline timed in alternation, ROUNDS times, each figure the best of its rounds: a
+    # change of the machine's speed during the run then reaches both sides of the ratio.
+    text_emb, lengths = bench_input(cfg, 32)
+    greedy, sampler = SamplingConfig(method="greedy"), CodeSampler(cfg, params)
+    sampler_s, rounds = rows[-1][2], []
+    for _ in range(ROUNDS):
+        sampler_s = min(sampler_s, timed(lambda: sampler.sample(text_emb, lengths, jax.random.PRNGKey(0), greedy),
+                                         args.repeats)[1])
+        rounds.append(block_matmul_roofline(cfg, 32, STEPS))
+    roofline = {key: min(r[key] for r in rounds) for key in rounds[0] if key.endswith("_s")}
+    roofline.update({key: rounds[0][key] for key in ("h1_gflop", "h2_gflop")})
+    roofline["rates"] = {name: max(r["rates"][name] for r in rounds) for name in rounds[0]["rates"]}
+    roofline["hot_s"] = roofline["h1_hot_s"] + roofline["h2_hot_s"]
+    roofline["streamed_s"] = roofline["h1_hot_s"] + roofline["h2_streamed_s"]
     print(roofline, flush=True)
 
     header = ("| sentences | scan+KV code steps/s | scan+KV s/call | scan+KV first call s | full-recompute "
@@ -218,7 +231,8 @@ def main():
         "",
         f"The sampler's matmuls at 32 sentences (`sampler_matmuls`): H1 once over 32 x {cfg.h1_prefix + STEPS} "
         f"rows ({roofline['h1_gflop']:.1f} GFLOP), H2's 32-row step {STEPS} times ({roofline['h2_gflop']:.1f} "
-        "GFLOP), each timed in this run at its own shape (`block_matmul_roofline`). 'Hot' gives every shape the "
+        f"GFLOP), each timed in this run at its own shape (`block_matmul_roofline`), in {ROUNDS} rounds "
+        "alternating with the sampler's own timing, each figure the best of its rounds. 'Hot' gives every shape the "
         "rate of one jitted product repeated on the same weights; 'streamed' times H2's steps as a chain of "
         "only its matmuls with every weight matrix its own, read from memory each step as the sampler must "
         f"({step_bytes / 1e6:.1f} MB of H2's matrices per step).",
