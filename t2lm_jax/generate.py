@@ -39,7 +39,7 @@ from t2lm_jax.models.bundle import T2LMModel, load_model
 from t2lm_jax.models.caption_index import Understanding
 from t2lm_jax.motion.mocap import finite_float32
 from t2lm_jax.motion.representation import features_to_joints
-from t2lm_jax.programs import call, for_model, program_store
+from t2lm_jax.programs import for_model
 from t2lm_jax.sampler import SamplingConfig
 from t2lm_jax.text.features import pad_rows, select_rows, text_features
 
@@ -257,21 +257,6 @@ def _sentence_spans(num_frames: int, spans, method: str):
     return [(cuts[i], cuts[i + 1]) for i in range(len(spans))]
 
 
-def motion_joints(features: np.ndarray, joints_num: int, length_bucket: int = 64) -> np.ndarray:
-    """Joints float32 [T, J, 3] of raw features [T, D]: `features_to_joints` (features zero-padded to a
-    multiple of `length_bucket` frames, the result cut back), the bucket's program read from the program store
-    (`t2lm_jax.programs`) when it is on."""
-    features = np.asarray(features, np.float32)
-    if program_store() is None or features.ndim != 2 or not np.isfinite(features).all():  # its own checks
-        return np.asarray(features_to_joints(features, joints_num=joints_num, length_bucket=length_bucket),
-                          np.float32)
-    frames = len(features)
-    padded = np.pad(features, [(0, -(-frames // length_bucket) * length_bucket - frames), (0, 0)])
-    joints = call("representation.features_to_joints", features_to_joints, (padded, joints_num, None),
-                  static_argnums=(1, 2))
-    return np.asarray(joints, np.float32)[:frames]
-
-
 def check_transition_latents(model: T2LMModel) -> None:
     """T2LMError unless `model`'s VQ-VAE has transition latents (what the transition decode needs)."""
     if model.decoder.transition is None:
@@ -433,8 +418,7 @@ class Generator:
         code_segments = self.sentence_codes(prompts, jax.random.PRNGKey(seed))
         features, spans = self.decode(code_segments)
         spans = _sentence_spans(len(features), spans, self.method)
-        with for_model(self.model.fingerprint):
-            joints = motion_joints(features, self.model.joints_num)
+        joints = np.asarray(features_to_joints(features, joints_num=self.model.joints_num), np.float32)
         understood = self.understand([prompt.text for prompt in prompts]) or [None] * len(prompts)
         segments = [Segment(prompt.text.strip(), int(start), int(end), int(prompt.frames), int(n), understanding)
                     for prompt, (start, end), n, understanding in zip(prompts, spans, frames, understood)]

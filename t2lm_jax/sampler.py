@@ -20,6 +20,7 @@ import numpy as np
 
 from t2lm_jax.errors import T2LMError
 from t2lm_jax.models.text2code import Text2CodeConfig, condition, h2_step, init_h2_cache
+from t2lm_jax.programs import call
 from t2lm_jax.text.features import TextFeatures
 
 _BUCKET = 8  # code-step buckets: max(lengths) rounded up to a multiple of this, capped at max_code_len
@@ -207,8 +208,6 @@ class CodeSampler:
         if num_steps is None:
             num_steps = code_bucket(cfg, steps.max())
         assert steps.max() <= num_steps <= cfg.max_code_len, (num_steps, steps.max(), cfg.max_code_len)
-        from t2lm_jax.programs import call
-
         return call("sampler.sample", _sample, (cfg, self.params, self._text(text, len(steps)),
                                                 jnp.asarray(steps, jnp.int32), rng, sampling, int(num_steps)),
                     static_argnums=(0, 5, 6))
@@ -216,8 +215,6 @@ class CodeSampler:
     def teacher_forced_logits(self, text, steps, codes_in: jax.Array) -> jax.Array:
         """Logits [B, T, K, C] of codes_in [B, T, K] through the sampler's cached scan (for checks against
         the full-sequence model)."""
-        from t2lm_jax.programs import call
-
         steps = self._lengths(steps, self.config.max_code_len)
         return call("sampler.teacher_forced_logits", _teacher_forced_logits,
                     (self.config, self.params, self._text(text, len(steps)), jnp.asarray(steps, jnp.int32),

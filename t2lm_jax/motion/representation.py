@@ -35,6 +35,7 @@ from t2lm_jax.errors import T2LMError
 from t2lm_jax.motion import kinematics
 from t2lm_jax.motion import rotations as rot
 from t2lm_jax.motion.skeleton import KIT_SKELETON, T2M_SKELETON, Skeleton
+from t2lm_jax.programs import call
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,7 +294,8 @@ def features_to_joints(features, joints_num: int = 22, length_bucket: int | None
 
     Differentiable, vmap friendly; numpy input gives a numpy result. Recovery only looks back in time, so the features are padded
     with zeros to a multiple of `length_bucket` frames (one compilation per bucket) and the result
-    cut back, exactly; `length_bucket=None` compiles for the exact length.
+    cut back, exactly; `length_bucket=None` compiles for the exact length. Numpy input runs the bucket's program
+    through the program store when it is on (`t2lm_jax.programs`; it depends on no model).
     """
     host = not isinstance(features, jax.Array)  # numpy in, numpy out: pad and cut on the host
     xp = np if host else jnp
@@ -308,9 +310,11 @@ def features_to_joints(features, joints_num: int = 22, length_bucket: int | None
             pad = [(0, 0)] * features.ndim
             pad[-2] = (0, padded - num_frames)
             features = xp.pad(features, pad)
-    joints = _features_to_joints(features, joints_num)
-    if host:
-        joints = np.asarray(joints)
+    if host:  # concrete host arrays (never a trace): the bucket's program may come from the program store
+        joints = np.asarray(call("representation.features_to_joints", _features_to_joints, (features, joints_num),
+                                 static_argnums=(1,), fingerprint=""))
+    else:
+        joints = _features_to_joints(features, joints_num)
     return joints[..., :num_frames, :, :]
 
 
