@@ -46,6 +46,18 @@ def paper_model():
                         "minilm", 40, 196)
 
 
+def own_peak_rss_mb() -> float:
+    """This process's peak resident set in MB: VmHWM of /proc/self/status, not getrusage's ru_maxrss, which on
+    Linux a process started by fork + exec carries over from its parent (the parent's peak when it was larger);
+    ru_maxrss where there is no /proc."""
+    try:
+        lines = Path("/proc/self/status").read_text().splitlines()
+    except OSError:
+        lines = []
+    vm_hwm = next((int(line.split()[1]) / 1024 for line in lines if line.startswith("VmHWM:")), None)
+    return vm_hwm if vm_hwm is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def one(size: str, count: int, frames: int) -> dict:
     from t2lm_jax.generate import Generator, Prompt, load_demo_model
 
@@ -60,7 +72,7 @@ def one(size: str, count: int, frames: int) -> dict:
     seconds = time.perf_counter() - start
     return {"size": size, "sentences": count, "frames": int(motion.num_frames), "first_s": first,
             "seconds": seconds, "frames_per_s": motion.num_frames / seconds,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+            "peak_rss_mb": own_peak_rss_mb()}
 
 
 def main() -> None:

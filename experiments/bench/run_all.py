@@ -188,28 +188,17 @@ def sampler_rows(plan: Plan) -> list[dict]:
     return rows
 
 
-def own_peak_rss_mb() -> float | None:
-    """This process's peak resident set (VmHWM of /proc/self/status) in MB; None without /proc. Not
-    getrusage's ru_maxrss: on Linux a process started by fork + exec keeps its parent's peak in it, which
-    here is the size of the run that measured the train steps."""
-    try:
-        lines = Path("/proc/self/status").read_text().splitlines()
-    except OSError:
-        return None
-    return next((int(line.split()[1]) / 1024 for line in lines if line.startswith("VmHWM:")), None)
-
-
 def end_to_end_row(size: str, sentences: int) -> dict:
-    """end_to_end.one in this process, with the backend, this process's own peak RSS and the device's peak
-    bytes in use (None where the backend does not report it)."""
+    """end_to_end.one in this process (its own peak RSS), with the backend and the device's peak bytes in use
+    (None where the backend does not report it)."""
     import end_to_end
     import jax
 
     row = end_to_end.one(size, sentences, FRAMES_PER_SENTENCE)
     stats = jax.devices()[0].memory_stats() or {}
     peak = stats.get("peak_bytes_in_use")
-    return {"kind": "end_to_end", **row, "peak_rss_mb": own_peak_rss_mb() or row["peak_rss_mb"],
-            "backend": jax.default_backend(), "device_peak_mb": None if peak is None else peak / 2 ** 20}
+    return {"kind": "end_to_end", **row, "backend": jax.default_backend(),
+            "device_peak_mb": None if peak is None else peak / 2 ** 20}
 
 
 def end_to_end_rows(plan: Plan, device: str) -> list[dict]:
